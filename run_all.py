@@ -117,20 +117,20 @@ COMPONENTS: dict[str, Component] = {
         "sim",
         ("{python}", "-m", "sim", *_SCENARIO_ARGS, "--rtf", "{rtf}", "{bus}"),
         reads=(L(keys.cmd_vel),),
-        writes=(L(keys.encoders), L(keys.sonar), L(keys.scan), L(keys.truth)),
+        writes=(L(keys.encoders), L(keys.sonar), L(keys.scan), L(keys.truth), L(keys.faults)),
     ),
     "reactive": Component(
         "reactive",
         # the scenario's seed drives the wander schema, as it drives the simulator's noise
         ("{python}", "-m", "components.reactive", "--seed", "{seed}", "{bus}"),
         reads=(L(keys.sonar), L(keys.scan)),
-        writes=(L(keys.cmd_vel),),
+        writes=(L(keys.cmd_vel), L(keys.faults)),
     ),
     "planner": Component(
         "planner",
         ("{python}", "-m", "components.planner", *_SCENARIO_ARGS, "{fixed}", "{bus}"),
-        reads=(L(keys.goal), L(keys.pose), L(keys.radic_events)),
-        writes=(L(keys.plan), L(keys.planner_events)),
+        reads=(L(keys.goal), L(keys.pose)),
+        writes=(L(keys.plan), L(keys.planner_events), L(keys.faults)),
     ),
     "radic": Component(
         "radic",
@@ -148,13 +148,15 @@ COMPONENTS: dict[str, Component] = {
             L(keys.radic_status),
             L(keys.radic_events),
             L(keys.compass),
+            L(keys.field),
+            L(keys.faults),
         ),
     ),
     "baseline": Component(
         "baseline",
         ("{python}", "-m", "components.baseline", *_SCENARIO_ARGS, "{bus}"),
         reads=(L(keys.scan), L(keys.encoders), L(keys.plan), L(keys.goal)),
-        writes=(L(keys.cmd_vel), L(keys.baseline_pose), L(keys.nav_events)),
+        writes=(L(keys.cmd_vel), L(keys.baseline_pose), L(keys.nav_events), L(keys.faults)),
     ),
 }
 """Every built-in component, its command and the robot keys it reads and writes."""

@@ -1,13 +1,24 @@
 """RADIC's process CPU in the square run, beside the transport floor of any mediator.
 
 Runs ``run_all.py --mode radic-only --scenario square`` (real processes over zenoh) N
-times, then the same launch N times with RADIC swapped for
-``benchmarks/passthrough_mediator.py``, which receives the reactive commands and the
-encoders and forwards every command unchanged: the least any Python mediator on this bus
-must do. Both figures are the launcher's ``cpu_percent``: the process's CPU seconds per
-simulated second x 100, as a % of one core (issue target for RADIC: < 1 %). The
-pass-through runs are bounded by the RADIC runs' median sim time, since they never
-finish the plan.
+times, then, in the same invocation, the same launch N times each with RADIC swapped for
+
+* ``benchmarks/passthrough_mediator.py`` ("pass-through"), which receives the reactive
+  commands and the encoders over the project's bus and forwards every command unchanged:
+  the least any mediator built on ``protocol.bus`` must do, and
+* ``benchmarks/floor_mediator.py`` ("floor"), plain zenoh with no project code: callbacks
+  on zenoh's threads for every key RADIC reads, each reactive payload re-published raw from
+  the callback, nothing decoded: the least any Python mediator on this bus must do.
+
+The figures are the launcher's ``cpu_percent``: the process's CPU seconds per simulated
+second x 100, as a % of one core, median over the runs with the range. Besides the
+mediator's it prints every other process's median (sim, reactive), and the ratios of RADIC's
+median to the floor's and to the pass-through's. Issue target, radic-only square at
+``--rtf 2``, 3 runs of each variant, medians: RADIC <= 1.0 % of a core and <= 1.6x the
+floor mediator in the same invocation. The pass-through and floor runs are bounded by the
+RADIC runs' median sim time, since they never finish the plan; they alternate, so slow
+drift in the machine's load hits both alike. Each launch hosts its router on a free port,
+so concurrent launches on port 7447 do not interfere.
 
     .venv/bin/python benchmarks/bench_radic_cpu.py [--runs N] [--rtf F] [--set KEY=VALUE]
 """
@@ -16,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import socket
 import statistics
 import subprocess
 import sys
@@ -23,12 +35,24 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PASSTHROUGH = "radic={python} benchmarks/passthrough_mediator.py {bus}"
+FLOOR = "radic={python} benchmarks/floor_mediator.py {bus}"
+VARIANTS = ("radic", "pass-through", "floor")
+TARGET_CPU = 1.0
+TARGET_RATIO = 1.6
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on right now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def run(rtf: float, sets: list[str], extra: list[str]) -> dict:
     """One launch; returns its JSON summary."""
     cmd = [sys.executable, "run_all.py", "--mode", "radic-only", "--scenario", "square",
-           "--rtf", str(rtf), "--json", *[a for s in sets for a in ("--set", s)], *extra]
+           "--rtf", str(rtf), "--port", str(free_port()), "--json",
+           *[a for s in sets for a in ("--set", s)], *extra]
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
     lines = [ln for ln in done.stdout.splitlines() if ln.startswith("{")]
     if not lines:
@@ -38,37 +62,59 @@ def run(rtf: float, sets: list[str], extra: list[str]) -> dict:
 
 def main() -> None:
     """Run and print."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0],
+        epilog="Variants: radic (the real mediator), pass-through "
+        "(benchmarks/passthrough_mediator.py, project bus) and floor "
+        "(benchmarks/floor_mediator.py, plain zenoh). 3 x runs launches, each "
+        "the plan's sim time / rtf plus a few seconds of start-up.",
+    )
     ap.add_argument("--runs", type=int, default=3, help="launches per variant (default 3)")
-    ap.add_argument("--rtf", type=float, default=2.0, help="simulator real-time factor")
+    ap.add_argument("--rtf", type=float, default=2.0,
+                    help="simulator real-time factor (default 2)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="scenario override for every run (e.g. sonar=false)")
+                    help="scenario override for every run (e.g. sonar=false), repeatable")
     a = ap.parse_args()
     if a.runs < 1 or not a.rtf > 0:
         ap.error("--runs must be >= 1 and --rtf > 0")
-    rows: dict[str, list[dict]] = {"radic": [], "pass-through": []}
+    rows: dict[str, list[dict]] = {name: [] for name in VARIANTS}
     for _ in range(a.runs):
         rows["radic"].append(run(a.rtf, a.set, []))
     limit = statistics.median(r["sim_time_s"] for r in rows["radic"])
+    bounded = ["--time-limit", f"{limit:.1f}"]
     for _ in range(a.runs):
-        rows["pass-through"].append(
-            run(a.rtf, a.set, ["--swap", PASSTHROUGH, "--time-limit", f"{limit:.1f}"]))
+        rows["pass-through"].append(run(a.rtf, a.set, ["--swap", PASSTHROUGH, *bounded]))
+        rows["floor"].append(run(a.rtf, a.set, ["--swap", FLOOR, *bounded]))
+    others = sorted({p for rs in rows.values() for r in rs for p in r["cpu_percent"]} - {"radic"})
     print(f"square, radic-only, rtf {a.rtf:g}, {a.runs} runs each"
           + (f", --set {' '.join(a.set)}" if a.set else ""))
     print(f"{'mediator':<14} {'ok':>5} {'sim s':>7} {'CPU % (median)':>15} {'range':>14}"
-          f" {'reactive %':>11} {'sim %':>7}")
+          + "".join(f" {p + ' %':>11} {'range':>13}" for p in others))
     med = {}
     for name, rs in rows.items():
         cpu = [r["cpu_percent"]["radic"] for r in rs]
         med[name] = statistics.median(cpu)
         ok = sum(bool(r["ok"]) for r in rs)
         sim_s = statistics.median(r["sim_time_s"] for r in rs)
-        print(f"{name:<14} {ok:>2}/{len(rs):<2} {sim_s:7.1f}"
-              f" {med[name]:15.2f} {min(cpu):6.2f}-{max(cpu):<6.2f}"
-              f" {statistics.median(r['cpu_percent']['reactive'] for r in rs):11.2f}"
-              f" {statistics.median(r['cpu_percent']['sim'] for r in rs):7.2f}")
+        line = (f"{name:<14} {ok:>2}/{len(rs):<2} {sim_s:7.1f}"
+                f" {med[name]:15.2f} {min(cpu):6.2f}-{max(cpu):<6.2f}")
+        for p in others:
+            vals = [r["cpu_percent"][p] for r in rs if p in r["cpu_percent"]]
+            line += (f" {statistics.median(vals):11.2f} {min(vals):6.2f}-{max(vals):<6.2f}"
+                     if vals else f" {'-':>11} {'':13}")
+        print(line)
     print(f"RADIC above the pass-through floor: {med['radic'] - med['pass-through']:.2f} "
           f"% of one core; target for RADIC: < 1 %")
+
+    def ratio(name: str) -> str:
+        return f"{med['radic'] / med[name]:.2f}x" if med[name] > 0 else "n/a"
+
+    print(f"RADIC / floor (medians): {ratio('floor')} (target <= {TARGET_RATIO:g}x); "
+          f"RADIC / pass-through: {ratio('pass-through')}")
+    verdict = med["radic"] <= TARGET_CPU and (
+        med["floor"] > 0 and med["radic"] / med["floor"] <= TARGET_RATIO)
+    print(f"target (RADIC <= {TARGET_CPU:g} % and <= {TARGET_RATIO:g}x floor): "
+          f"{'met' if verdict else 'not met'}")
 
 
 if __name__ == "__main__":

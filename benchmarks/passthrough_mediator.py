@@ -12,44 +12,60 @@ Python + zenoh transport rather than RADIC itself.
 from __future__ import annotations
 
 import argparse
-import asyncio
 import sys
 from pathlib import Path
-from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from protocol import keys  # noqa: E402
-from protocol.bus import DropOldest, Latest  # noqa: E402
+from protocol.bus import DropOldest  # noqa: E402
 from protocol.messages import CmdVel, Encoders  # noqa: E402
-from protocol.node import add_bus_args, run_node  # noqa: E402
+from protocol.node import Input, NodeSpec, Out, Output, add_bus_args, serve  # noqa: E402
 
 
-async def forward(bus: Any, args: argparse.Namespace) -> None:
-    """Forward reactive commands to cmd_vel; read (and discard) the encoders."""
-    reactive = bus.subscribe(keys.reactive_cmd_vel(args.robot), CmdVel, Latest())
-    encoders = bus.subscribe(keys.encoders(args.robot), Encoders, DropOldest(64))
-    bus.ready()
+class PassThrough:
+    """Forwards each reactive command unchanged; reads (and discards) the encoders."""
 
-    async def read_encoders() -> None:
-        async for _ in encoders:
-            pass
+    def __init__(self, robot: str) -> None:
+        """``robot`` id whose keys it bridges."""
+        self.k_cmd = keys.cmd_vel(robot)
 
-    reader = asyncio.ensure_future(read_encoders())
-    try:
-        async for cmd in reactive:
-            bus.publish(keys.cmd_vel(args.robot), cmd)
-    finally:
-        reader.cancel()
+    def on_reactive(self, cmd: CmdVel) -> Out:
+        """One command in, the same command out."""
+        return [(self.k_cmd, cmd)]
+
+    def on_encoders(self, _msg: Encoders) -> Out:
+        """Nothing to do: RADIC would integrate them."""
+        return []
+
+    def stop(self, t: float) -> Out:
+        """The safe output: a stop."""
+        return [(self.k_cmd, CmdVel(t=t, v=0.0, w=0.0))]
+
+
+def node_spec(robot: str) -> NodeSpec:
+    """The pass-through as data, under RADIC's liveliness name (the launcher waits for it)."""
+    node = PassThrough(robot)
+    return NodeSpec(
+        name="radic",
+        robot=robot,
+        inputs=[
+            Input(keys.reactive_cmd_vel(robot), CmdVel, node.on_reactive, DropOldest(64)),
+            Input(keys.encoders(robot), Encoders, node.on_encoders, DropOldest(64)),
+        ],
+        outputs=[Output(node.k_cmd, CmdVel)],
+        safe=node.stop,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the pass-through mediator as component ``radic`` (the launcher waits for it)."""
+    """Run the pass-through mediator as component ``radic``."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenario", help="accepted for the launcher's placeholders; unused")
     p.add_argument("--set", action="append", default=[], help="accepted; unused")
     add_bus_args(p)
-    return run_node("radic", p.parse_args(argv), forward)
+    args = p.parse_args(argv)
+    return serve(node_spec(args.robot), args)
 
 
 if __name__ == "__main__":

@@ -53,6 +53,8 @@ from typing import Any
 
 import numpy as np
 
+import geometry.grid
+
 Point = tuple[float, float]
 Polygon = tuple[Point, ...]
 Bounds = tuple[float, float, float, float]
@@ -314,19 +316,11 @@ class OccupancyGrid:
 
         The result may lie outside the grid; check with ``in_bounds``.
         """
-        ix = np.floor((np.asarray(x, dtype=float) - self.origin[0]) / self.resolution)
-        iy = np.floor((np.asarray(y, dtype=float) - self.origin[1]) / self.resolution)
-        if ix.ndim == 0:
-            return int(ix), int(iy)
-        return ix.astype(np.int64), iy.astype(np.int64)
+        return geometry.grid.world_to_cell(x, y, origin=self.origin, resolution=self.resolution)
 
     def cell_to_world(self, ix: Any, iy: Any) -> tuple[Any, Any]:
         """Map-frame centre (x, y) [m] of cell (ix, iy); floats, or arrays for arrays."""
-        x = self.origin[0] + (np.asarray(ix, dtype=float) + 0.5) * self.resolution
-        y = self.origin[1] + (np.asarray(iy, dtype=float) + 0.5) * self.resolution
-        if x.ndim == 0:
-            return float(x), float(y)
-        return x, y
+        return geometry.grid.cell_to_world(ix, iy, origin=self.origin, resolution=self.resolution)
 
     def in_bounds(self, ix: Any, iy: Any) -> Any:
         """True where cell (ix, iy) is inside the array (bool, or bool array)."""

@@ -29,9 +29,9 @@ import asyncio
 import collections
 import logging
 import time
-from collections.abc import AsyncIterator, Callable, Iterable, Iterator
+from collections.abc import AsyncIterator, Callable, Iterable
 from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, Protocol, TypeVar, runtime_checkable
 
 from protocol import keys
 from protocol.errors import ProtocolError
@@ -45,6 +45,8 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 M = TypeVar("M", bound=Message)
 R = TypeVar("R", bound=Message)
 Handler = Callable[[bytes | None], Message]
+RawCallback = Callable[[str, bytes], None]
+"""``callback(key, payload)``: one raw sample, as :meth:`ZenohBus.listen` delivers it."""
 
 
 class BusError(RuntimeError):
@@ -139,7 +141,12 @@ class Subscription(Generic[M]):
         self._notify = notify
         self._undeclare: Callable[[], None] | None = None
 
-    def _push_raw(self, key: str, payload: bytes) -> None:
+    def attach(self, undeclare: Callable[[], None]) -> None:
+        """Give the subscription the bus's undeclare call, run once by :meth:`close`."""
+        self._undeclare = undeclare
+
+    def feed(self, key: str, payload: bytes) -> None:
+        """Decode one raw payload received on ``key`` and queue it (on the loop's thread)."""
         if self._closed:
             return
         try:
@@ -219,6 +226,7 @@ class _BusBase:
         self.component = component
         self.robot = robot
         self.remaps = dict(remaps or {})
+        self._remapped: dict[str, str] = {}
         self.invalid = 0
         self._subs: list[Subscription[Any]] = []
         self._bad_log = RateLimitedLog(log)
@@ -231,12 +239,18 @@ class _BusBase:
 
         A remap ``FROM=TO`` matches a whole key, or the leaf of a ``robot/<id>/<leaf>`` key.
         """
+        done = self._remapped.get(key)
+        if done is not None:
+            return done
+        out = key
         if key in self.remaps:
-            return self.remaps[key]
-        split = keys.robot_leaf(key)
-        if split is not None and split[1] in self.remaps:
-            return keys.robot_key(split[0], self.remaps[split[1]])
-        return key
+            out = self.remaps[key]
+        else:
+            split = keys.robot_leaf(key)
+            if split is not None and split[1] in self.remaps:
+                out = keys.robot_key(split[0], self.remaps[split[1]])
+        self._remapped[key] = out
+        return out
 
     def _on_invalid(self, key: str, exc: ProtocolError) -> None:
         self.invalid += 1
@@ -344,6 +358,9 @@ def zenoh_config(
 
 class ZenohBus(_BusBase):
     """The bus over a real zenoh session. Create with :meth:`ZenohBus.open` inside a loop."""
+
+    threaded = True
+    """Listeners are called on zenoh's threads."""
 
     def __init__(
         self, session: Any, component: str, robot: str, remaps: dict[str, str] | None = None
@@ -474,14 +491,30 @@ class ZenohBus(_BusBase):
         sub = self._new_sub(key, msg_type, policy or Latest(), on_invalid)
 
         def callback(sample: Any) -> None:
-            self._threadsafe(sub._push_raw, str(sample.key_expr), sample.payload.to_bytes())
+            self._threadsafe(sub.feed, key, sample.payload.to_bytes())
 
         zsub = self._session.declare_subscriber(key, _direct(callback))
-        sub._undeclare = zsub.undeclare
+        sub.attach(zsub.undeclare)
         return sub
 
-    def serve(self, key: str, handler: Handler) -> None:
-        """Answer queries on ``key`` with ``handler(payload)``, run on the event loop."""
+    def listen(self, key: str, callback: RawCallback) -> Callable[[], None]:
+        """Call ``callback(key, payload)`` for every sample on ``key``, directly on zenoh's
+        thread (no hop to the loop, no decoding); returns the undeclare call. This is the
+        node runner's hot path: the callback must be quick and thread-safe."""
+        if self._closed:
+            raise BusError("bus is closed")
+        key = self.remap(key)
+
+        def on_sample(sample: Any) -> None:
+            callback(key, sample.payload.to_bytes())
+
+        zsub = self._session.declare_subscriber(key, _direct(on_sample))
+        self._declared.append(zsub)
+        return zsub.undeclare
+
+    def serve(self, key: str, handler: Handler, *, direct: bool = False) -> None:
+        """Answer queries on ``key`` with ``handler(payload)``: on the event loop, or with
+        ``direct`` on zenoh's thread (the handler is then the caller's to serialise)."""
         key = self.remap(key)
 
         def answer(query: Any) -> None:
@@ -499,7 +532,9 @@ class ZenohBus(_BusBase):
         def callback(query: Any) -> None:
             self._threadsafe(answer, query)
 
-        self._declared.append(self._session.declare_queryable(key, callback))
+        self._declared.append(
+            self._session.declare_queryable(key, _direct(answer) if direct else callback)
+        )
 
     async def request(
         self,
@@ -615,8 +650,12 @@ class MemoryBus(_BusBase):
 
     Published messages go through the real codec (encode, then decode at each subscriber)
     and are recorded in ``published`` as ``(key, message)`` pairs. Several components can
-    share one network by passing the same :class:`MemoryNetwork`.
+    share one network by passing the same :class:`MemoryNetwork`, which holds every
+    listener and queryable; delivery is synchronous, inside ``publish``.
     """
+
+    threaded = False
+    """Listeners are called on the publisher's thread, inside ``publish``."""
 
     def __init__(
         self,
@@ -628,35 +667,33 @@ class MemoryBus(_BusBase):
     ) -> None:
         super().__init__(component, robot, remaps)
         self.network = network or MemoryNetwork()
-        self.network.buses.append(self)
         self.published: list[tuple[str, Message]] = []
-        self._handlers: dict[str, Handler] = {}
+        self._undeclares: list[Callable[[], None]] = []
+        self.network.join(self._set_alive)
 
     def publish(self, key: str, msg: Message) -> None:
-        """Publish ``msg`` on ``key`` to every matching subscription of the network."""
+        """Publish ``msg`` on ``key`` to every matching listener of the network."""
         if self._closed:
             raise BusError("bus is closed")
         key = self.remap(key)
         self.published.append((key, msg))
-        self._deliver(key, msg.encode())
+        self.network.deliver(key, msg.encode())
 
     def publish_raw(self, key: str, payload: bytes) -> None:
-        """Deliver raw bytes (malformed payloads included) to matching subscriptions."""
-        self._deliver(self.remap(key), payload)
+        """Deliver raw bytes (malformed payloads included) to matching listeners."""
+        self.network.deliver(self.remap(key), payload)
 
     def matched(self, key: str) -> bool:
-        """Whether any open subscription of the network matches ``key``."""
-        return next(self._matching_subs(self.remap(key)), None) is not None
+        """Whether any listener of the network matches ``key``."""
+        return self.network.matched(self.remap(key))
 
-    def _matching_subs(self, key: str) -> Iterator[Subscription[Any]]:
-        for bus in self.network.buses:
-            for sub in bus._subs:
-                if not sub._closed and key_matches(sub.key, key):
-                    yield sub
-
-    def _deliver(self, key: str, payload: bytes) -> None:
-        for sub in list(self._matching_subs(key)):
-            sub._push_raw(key, payload)
+    def listen(self, key: str, callback: RawCallback) -> Callable[[], None]:
+        """Call ``callback(key, payload)`` for every payload published on ``key``."""
+        if self._closed:
+            raise BusError("bus is closed")
+        undeclare = self.network.add_listener(self.remap(key), callback)
+        self._undeclares.append(undeclare)
+        return undeclare
 
     def subscribe(
         self,
@@ -668,11 +705,15 @@ class MemoryBus(_BusBase):
     ) -> Subscription[M]:
         """Subscribe to ``key``; messages are decoded as ``msg_type`` (``on_invalid`` as
         for :meth:`ZenohBus.subscribe`)."""
-        return self._new_sub(self.remap(key), msg_type, policy or Latest(), on_invalid)
+        key = self.remap(key)
+        sub = self._new_sub(key, msg_type, policy or Latest(), on_invalid)
+        sub.attach(self.network.add_listener(key, sub.feed))
+        return sub
 
-    def serve(self, key: str, handler: Handler) -> None:
-        """Answer queries on ``key`` with ``handler(payload)``."""
-        self._handlers[self.remap(key)] = handler
+    def serve(self, key: str, handler: Handler, *, direct: bool = False) -> None:
+        """Answer queries on ``key`` with ``handler(payload)`` (``direct`` changes nothing
+        here: every call is on the caller's thread)."""
+        self._undeclares.append(self.network.add_queryable(self.remap(key), handler))
 
     async def request(
         self,
@@ -682,25 +723,22 @@ class MemoryBus(_BusBase):
         payload: Message | None = None,
         timeout: float = 1.0,
     ) -> R | None:
-        """Ask the first bus of the network that serves ``key``; None if none does."""
+        """Ask the first queryable of the network that serves ``key``; None if none does."""
         key = self.remap(key)
-        for bus in self.network.buses:
-            for pattern, handler in bus._handlers.items():
-                if key_matches(pattern, key) or key_matches(key, pattern):
-                    reply = handler(payload.encode() if payload is not None else None)
-                    try:
-                        return reply_type.decode(reply.encode())
-                    except ProtocolError as exc:
-                        self._on_invalid(key, exc)
-                        return None
-        await asyncio.sleep(0)
-        return None
+        handler = self.network.queryable(key)
+        if handler is None:
+            await asyncio.sleep(0)
+            return None
+        reply = handler(payload.encode() if payload is not None else None)
+        try:
+            return reply_type.decode(reply.encode())
+        except ProtocolError as exc:
+            self._on_invalid(key, exc)
+            return None
 
     def ready(self) -> None:
         """Declare this component alive on the network."""
-        self.network.alive.add((self.component, self.robot))
-        for bus in self.network.buses:
-            bus._set_alive(self.component, self.robot, True)
+        self.network.set_alive(self.component, self.robot, True)
 
     def _watch_liveliness(self) -> None:
         for component, robot in self.network.alive:
@@ -709,20 +747,157 @@ class MemoryBus(_BusBase):
     async def aclose(self) -> None:
         """Close subscriptions and withdraw this component's liveliness."""
         if (self.component, self.robot) in self.network.alive:
-            self.network.alive.discard((self.component, self.robot))
-            for bus in self.network.buses:
-                bus._set_alive(self.component, self.robot, False)
+            self.network.set_alive(self.component, self.robot, False)
+        for undeclare in self._undeclares:
+            undeclare()
+        self._undeclares.clear()
+        self.network.leave(self._set_alive)
         await super().aclose()
 
 
-@dataclass
 class MemoryNetwork:
-    """The shared medium of several :class:`MemoryBus` instances."""
+    """The shared medium of several :class:`MemoryBus` instances: their listeners,
+    queryables and liveliness tokens."""
 
-    def __post_init__(self) -> None:
-        self.buses: list[MemoryBus] = []
+    def __init__(self) -> None:
         self.alive: set[tuple[str, str]] = set()
+        self._listeners: list[tuple[str, RawCallback]] = []
+        self._queryables: list[tuple[str, Handler]] = []
+        self._watchers: list[Callable[[str, str, bool], None]] = []
+
+    def join(self, watcher: Callable[[str, str, bool], None]) -> None:
+        """Register a bus's liveliness watcher ``watcher(component, robot, alive)``."""
+        self._watchers.append(watcher)
+
+    def leave(self, watcher: Callable[[str, str, bool], None]) -> None:
+        """Withdraw a watcher registered with :meth:`join`."""
+        if watcher in self._watchers:
+            self._watchers.remove(watcher)
+
+    def set_alive(self, component: str, robot: str, alive: bool) -> None:
+        """Declare or withdraw a liveliness token and tell every bus."""
+        if alive:
+            self.alive.add((component, robot))
+        else:
+            self.alive.discard((component, robot))
+        for watcher in list(self._watchers):
+            watcher(component, robot, alive)
+
+    def add_listener(self, pattern: str, callback: RawCallback) -> Callable[[], None]:
+        """Deliver payloads on keys matching ``pattern`` to ``callback``; returns the undo."""
+        entry = (pattern, callback)
+        self._listeners.append(entry)
+
+        def undeclare() -> None:
+            if entry in self._listeners:
+                self._listeners.remove(entry)
+
+        return undeclare
+
+    def add_queryable(self, pattern: str, handler: Handler) -> Callable[[], None]:
+        """Answer queries matching ``pattern`` with ``handler``; returns the undo."""
+        entry = (pattern, handler)
+        self._queryables.append(entry)
+
+        def undeclare() -> None:
+            if entry in self._queryables:
+                self._queryables.remove(entry)
+
+        return undeclare
+
+    def matched(self, key: str) -> bool:
+        """Whether any listener matches ``key``."""
+        return any(key_matches(pattern, key) for pattern, _ in self._listeners)
+
+    def deliver(self, key: str, payload: bytes) -> None:
+        """Hand ``payload`` to every listener matching ``key``."""
+        for pattern, callback in list(self._listeners):
+            if key_matches(pattern, key):
+                callback(key, payload)
+
+    def queryable(self, key: str) -> Handler | None:
+        """The first query handler whose pattern and ``key`` intersect, or None."""
+        for pattern, handler in self._queryables:
+            if key_matches(pattern, key) or key_matches(key, pattern):
+                return handler
+        return None
 
 
-Bus = ZenohBus | MemoryBus
-"""Either bus; components are written against this face."""
+@runtime_checkable
+class Bus(Protocol):
+    """The face every component is written against; :class:`ZenohBus` and
+    :class:`MemoryBus` both satisfy it (a test checks this)."""
+
+    component: str
+    robot: str
+    invalid: int
+    threaded: bool
+    """Whether listeners are called on the transport's own threads (else inside publish)."""
+
+    def remap(self, key: str) -> str:
+        """The key actually used for ``key`` after this bus's remaps."""
+        ...
+
+    def publish(self, key: str, msg: Message) -> None:
+        """Publish ``msg`` on ``key``."""
+        ...
+
+    def publish_raw(self, key: str, payload: bytes) -> None:
+        """Publish raw bytes on ``key``."""
+        ...
+
+    def matched(self, key: str) -> bool:
+        """Whether anyone subscribes to ``key`` right now."""
+        ...
+
+    def listen(self, key: str, callback: RawCallback) -> Callable[[], None]:
+        """Raw samples on ``key`` to ``callback`` on the transport's thread."""
+        ...
+
+    def subscribe(
+        self,
+        key: str,
+        msg_type: type[M],
+        policy: Policy | None = None,
+        *,
+        on_invalid: Callable[[str, ProtocolError], None] | None = None,
+    ) -> Subscription[M]:
+        """An async iterator of decoded messages on ``key``."""
+        ...
+
+    def serve(self, key: str, handler: Handler, *, direct: bool = False) -> None:
+        """Answer queries on ``key``."""
+        ...
+
+    async def request(
+        self,
+        key: str,
+        reply_type: type[R],
+        *,
+        payload: Message | None = None,
+        timeout: float = 1.0,
+    ) -> R | None:
+        """The first valid reply to a query on ``key``, or None."""
+        ...
+
+    def ready(self) -> None:
+        """Declare this component's liveliness token."""
+        ...
+
+    def alive(self) -> set[tuple[str, str]]:
+        """The (component, robot) pairs alive now."""
+        ...
+
+    async def wait_alive(
+        self, components: Iterable[tuple[str, str]], *, timeout: float = 10.0
+    ) -> None:
+        """Wait until every (component, robot) is alive."""
+        ...
+
+    def stats(self) -> dict[str, Any]:
+        """Counters per subscription."""
+        ...
+
+    async def aclose(self) -> None:
+        """Undeclare everything and close."""
+        ...

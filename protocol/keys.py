@@ -22,8 +22,14 @@ class InvalidKey(ValueError):
     """A robot id or component name cannot be used as a key chunk."""
 
 
+def is_chunk(value: object) -> bool:
+    """True if ``value`` can be one key chunk (a robot id, a component name): a
+    non-empty string of letters, digits, ``_``, ``-`` and ``.``."""
+    return isinstance(value, str) and _CHUNK.match(value) is not None
+
+
 def _chunk(value: str, what: str) -> str:
-    if not isinstance(value, str) or not _CHUNK.match(value):
+    if not is_chunk(value):
         raise InvalidKey(
             f"invalid {what} {value!r}: use letters, digits, '_', '-' or '.' (no '/', '*', spaces)"
         )
@@ -122,6 +128,11 @@ def baseline_pose(robot: str = DEFAULT_ROBOT) -> str:
 def nav_events(robot: str = DEFAULT_ROBOT) -> str:
     """``robot/<id>/baseline/events``: the baseline navigator's progress events."""
     return _robot(robot, "baseline/events")
+
+
+def faults(robot: str = DEFAULT_ROBOT) -> str:
+    """``robot/<id>/faults``: a node's report that its handlers keep failing (any component)."""
+    return _robot(robot, "faults")
 
 
 def alive(component: str, robot: str = DEFAULT_ROBOT) -> str:

@@ -517,6 +517,21 @@ class PlannerEvent(Message):
 
 
 @message
+class Fault(Message):
+    """A node's handler for ``input`` (a key) has failed ``failures`` times in a row; the
+    node has sent its safe output (a producer of motor commands: a stop). ``reason`` is
+    the last exception, ``component`` the node's liveliness name."""
+
+    __reliable__ = True
+
+    t: float
+    component: str
+    input: str
+    failures: int = field(metadata={"min": 1})
+    reason: str = ""
+
+
+@message
 class World(Message):
     """The world: ``bounds`` (xmin, ymin, xmax, ymax) [m] and obstacle polygons (map frame).
 

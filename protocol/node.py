@@ -1,39 +1,510 @@
-"""How a component process runs: common CLI flags, the bus, signals and clean shutdown.
+"""How a component process runs: a declarative node spec, one runner, and the CLI plumbing.
 
-A node looks like::
+Every built-in process is a pure handler class plus a :class:`NodeSpec` that names its
+inputs (key, message type, policy, handler), outputs, queryables and periodic work;
+:func:`run_spec` wires the spec to a bus, and :func:`serve` runs it as a process::
 
-    async def main(bus: Bus, args: argparse.Namespace) -> None:
-        scans = bus.subscribe(keys.scan(args.robot), Scan, Latest())
-        bus.ready()
-        async for scan in scans:
-            bus.publish(keys.cmd_vel(args.robot), CmdVel(t=scan.t, v=0.1, w=0.0))
+    class Echo:
+        def on_scan(self, scan: Scan) -> Out:
+            return [(keys.cmd_vel("r1"), CmdVel(t=scan.t, v=0.1, w=0.0))]
 
-    if __name__ == "__main__":
-        parser = argparse.ArgumentParser(description="...")
-        add_bus_args(parser)
-        sys.exit(run_node("mycomponent", parser.parse_args(), main))
+    spec = NodeSpec(
+        name="echo",
+        inputs=[Input(keys.scan("r1"), Scan, Echo().on_scan, Latest())],
+        outputs=[Output(keys.cmd_vel("r1"), CmdVel)],
+        safe=lambda t: [(keys.cmd_vel("r1"), CmdVel(t=t, v=0.0, w=0.0))],
+    )
 
-``run_node`` opens the zenoh session, cancels ``main`` on SIGINT or SIGTERM, and closes the
-session in a ``finally`` so the process exits promptly (a session left open can hang the
-interpreter at exit).
+A user's component may instead write its own ``main(bus, args)`` loop over
+``bus.subscribe(...)`` and run it with :func:`run_node` (the README's example).
+
+Threading model
+---------------
+The runner has one rule: **a node's handlers never run concurrently**, so a handler class
+needs no locks. They run on whichever thread holds the node's dispatch lock:
+
+* *Inputs* (the default, and the hot path) run on the node's **dispatch thread**. Zenoh
+  calls the runner on its own receive thread; the runner only appends the raw payload to
+  one queue and, if the dispatch thread sleeps, wakes it. The dispatch thread takes the
+  lock and drains the queue: decode, handler, publish, for every queued sample in arrival
+  order, so a burst (a simulator tick's encoders, scan and sonar) costs one wake-up and no
+  event-loop round trip. The policy is applied at drain time: a :class:`Latest` or
+  :class:`DropOldest` input skips samples that newer ones have superseded while a handler
+  ran; :class:`Fifo` handles every one.
+* *Queryables* are answered inline the same way, under the same lock.
+* *Timers* (wall-clock periodic work, only the simulator's stepping) and *sim-time
+  periodic work* run under the lock too: timers from the event loop, sim-time work right
+  after the input whose stamp made it due.
+* *Loop inputs* (``Input(..., on_loop=True)``) take an ``async`` handler that may await
+  (a query, a liveliness wait); they run one at a time, in arrival order, on the event
+  loop, and not under the lock: a node must not share mutable state between its loop
+  handlers and its inline ones (the planner has only loop inputs).
+
+A handler may read and change its own object's state, compute, log, and return the
+``(key, message)`` pairs to publish. It may not block (no sleeps, no waiting on I/O), call
+the bus itself, or keep a reference to the bus. A handler that raises is logged
+(rate-limited) and counted; after ``NodeSpec.max_failures`` failures in a row the node
+publishes ``NodeSpec.safe(t)`` (a producer of motor commands: a stop) and a
+:class:`protocol.messages.Fault` on ``robot/<id>/faults``, and keeps sending the safe output
+on every further failure until a handler succeeds again. A payload that fails to decode
+is counted as invalid, logged (rate-limited) and, if the input has ``on_invalid``,
+answered with what that returns; it never counts as a handler failure.
+
+``run_node`` and ``serve`` open the zenoh session, stop on SIGINT or SIGTERM, and close
+the session in a ``finally`` so the process exits promptly.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import collections
+import contextlib
+import inspect
+import itertools
 import logging
+import math
 import signal
 import sys
-from collections.abc import Awaitable, Callable
-from typing import Any
+import threading
+import time
+from collections.abc import Awaitable, Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Generic, TypeVar
 
 from protocol import keys
-from protocol.bus import DEFAULT_ENDPOINT, BusError, ZenohBus
+from protocol.bus import (
+    DEFAULT_ENDPOINT,
+    Bus,
+    BusError,
+    DropOldest,
+    Fifo,
+    Latest,
+    Policy,
+    RateLimitedLog,
+    ZenohBus,
+)
+from protocol.errors import ProtocolError
+from protocol.messages import Fault, Message
+
+__all__ = [
+    "DropOldest", "Fifo", "Input", "Latest", "NodeSpec", "Out", "Output", "Periodic",
+    "Queryable", "Runner", "Timer", "add_bus_args", "run_node", "run_spec", "serve",
+]
 
 log = logging.getLogger("protocol.node")
 
-Main = Callable[[Any, argparse.Namespace], Awaitable[None]]
+Main = Callable[[Bus, argparse.Namespace], Awaitable[None]]
+Out = list[tuple[str, Message]]
+"""What a handler returns: ``(key, message)`` pairs to publish, in order."""
+
+M = TypeVar("M", bound=Message)
+
+
+@dataclass(frozen=True)
+class Input(Generic[M]):
+    """One input of a node: messages of ``msg_type`` on ``key`` go to ``handler``.
+
+    ``policy`` says which samples are handled when they arrive faster than the handler
+    runs (see the threading model). ``on_invalid(key, error)`` answers a payload the codec
+    refused. ``on_loop`` marks an ``async`` handler ``handler(msg, bus)`` run on the event
+    loop, which may await the bus's queries and liveliness waits.
+    """
+
+    key: str
+    msg_type: type[M]
+    handler: Callable[[M], Any]
+    policy: Policy = field(default_factory=Fifo)
+    on_invalid: Callable[[str, ProtocolError], Out] | None = None
+    on_loop: bool = False
+
+
+@dataclass(frozen=True)
+class Output:
+    """A key the node publishes on, and the message type it carries there."""
+
+    key: str
+    msg_type: type[Message]
+
+
+@dataclass(frozen=True)
+class Queryable:
+    """A key the node answers queries on: ``handler(payload) -> reply_type``."""
+
+    key: str
+    reply_type: type[Message]
+    handler: Callable[[bytes | None], Message]
+
+
+@dataclass(frozen=True)
+class Periodic:
+    """Work due every ``period`` [s of sim time], judged by the inputs' stamps:
+    ``handler(t)`` runs after the first input stamped at or past the due time."""
+
+    period: float
+    handler: Callable[[float], Out]
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.period) and self.period > 0):
+            raise ValueError(f"Periodic.period must be a positive finite number, got {self.period}")
+
+
+@dataclass(frozen=True)
+class Timer:
+    """Wall-clock work (the simulator's pacing): ``handler(now)`` gets the monotonic wall
+    time [s] and returns what to publish and the wall time at which to run next, or None
+    to finish the node."""
+
+    handler: Callable[[float], tuple[Out, float | None]]
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """A node as data: its liveliness ``name``, robot id, inputs, declared outputs,
+    queryables, periodic work and its safe output.
+
+    ``start(bus)`` (optional, async) runs as a task on the loop once the node is ready and
+    returns outputs to publish, e.g. a plan sent once another component is alive; it may
+    await the bus's waits and queries. ``stop`` runs at shutdown (a summary log line).
+    """
+
+    name: str
+    robot: str
+    inputs: Sequence[Input[Any]] = ()
+    outputs: Sequence[Output] = ()
+    queryables: Sequence[Queryable] = ()
+    queries: Sequence[str] = ()
+    """Keys whose queryables the node asks (from its loop handlers or ``start``)."""
+    periodic: Sequence[Periodic] = ()
+    timers: Sequence[Timer] = ()
+    safe: Callable[[float], Out] | None = None
+    max_failures: int = 3
+    start: Callable[[Bus], Awaitable[Out]] | None = None
+    stop: Callable[[], None] | None = None
+
+    def __post_init__(self) -> None:
+        if self.max_failures < 1:
+            raise ValueError(f"NodeSpec.max_failures must be >= 1, got {self.max_failures}")
+        for inp in self.inputs:
+            if inp.on_loop != inspect.iscoroutinefunction(inp.handler):
+                raise ValueError(
+                    f"{self.name}: input {inp.key}: on_loop={inp.on_loop} but the handler is "
+                    f"{'not ' if inp.on_loop else ''}a coroutine function"
+                )
+
+    def reads(self) -> set[str]:
+        """Every key this node subscribes to or queries."""
+        return {i.key for i in self.inputs} | set(self.queries)
+
+    def writes(self) -> set[str]:
+        """Every key this node publishes on or answers queries on (its faults report
+        included)."""
+        return (
+            {o.key for o in self.outputs}
+            | {q.key for q in self.queryables}
+            | {keys.faults(self.robot)}
+        )
+
+
+class _Slot:
+    """Runtime state of one inline input."""
+
+    __slots__ = ("inp", "limit", "seq", "received", "dropped", "invalid")
+
+    def __init__(self, inp: Input[Any]) -> None:
+        self.inp = inp
+        policy = inp.policy
+        self.limit = policy.limit()
+        self.seq = itertools.count(1)
+        self.received = 0
+        self.dropped = 0
+        self.invalid = 0
+
+
+class Runner:
+    """Runs one :class:`NodeSpec` on a bus; see the module docstring for the threading model.
+
+    Counters: per input ``received``/``dropped``/``invalid`` (:meth:`stats`), ``errors``
+    (handler exceptions), ``faults`` (times the safe output was sent), ``published``.
+    """
+
+    def __init__(self, bus: Bus, spec: NodeSpec) -> None:
+        self.bus = bus
+        self.spec = spec
+        self.errors = 0
+        self.faults = 0
+        self.published = 0
+        self._failing = 0
+        self._lock = threading.Lock()
+        self._wake = threading.Event()
+        self._sleeping = False
+        self._stopping = False
+        self._thread: threading.Thread | None = None
+        self._pending: collections.deque[tuple[_Slot, int, str, bytes]] = collections.deque()
+        self._slots = [_Slot(i) for i in spec.inputs if not i.on_loop]
+        self._last_seq = {id(s): 0 for s in self._slots}
+        self._writes = spec.writes()
+        self._log = RateLimitedLog(log)
+        self._t = -math.inf
+        self._due = [-math.inf] * len(spec.periodic)
+        self._undeclares: list[Callable[[], None]] = []
+        self._loop_inbox: asyncio.Queue[tuple[Input[Any], str, bytes]] | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+
+    # -- hot path ------------------------------------------------------------------------
+    def _offer(self, slot: _Slot, key: str, payload: bytes) -> None:
+        # On zenoh's thread: queue and return at once, so zenoh keeps delivering while a
+        # handler runs and the policy can skip what newer samples supersede. The dispatch
+        # thread is woken only when it sleeps: a burst costs one wake-up.
+        seq = next(slot.seq)
+        self._last_seq[id(slot)] = seq
+        self._pending.append((slot, seq, key, payload))
+        if self._thread is None:
+            self._drain_here()
+        elif self._sleeping:
+            self._wake.set()
+
+    def _drain_here(self) -> None:
+        # A bus that delivers on the caller's thread (MemoryBus) is drained right there; a
+        # handler's output that loops back to this node is taken by the outer drain.
+        if not self._lock.acquire(blocking=False):
+            return
+        try:
+            self._drain_pending()
+        finally:
+            self._lock.release()
+
+    def _drain_pending(self) -> None:
+        pending = self._pending
+        while pending:
+            slot, seq, key, payload = pending.popleft()
+            if slot.limit is not None and self._last_seq[id(slot)] - seq >= slot.limit:
+                slot.dropped += 1
+                continue
+            self._handle(slot, key, payload)
+
+    def _dispatch(self) -> None:
+        # The dispatch thread. The flag is raised before the last look at the queue, so a
+        # sample queued after that look sees it raised and sets the event.
+        pending, wake = self._pending, self._wake
+        while not self._stopping:
+            if not pending:
+                self._sleeping = True
+                if not pending and not self._stopping:
+                    wake.wait()
+                self._sleeping = False
+                wake.clear()
+            with self._lock:
+                self._drain_pending()
+
+    def _handle(self, slot: _Slot, key: str, payload: bytes) -> None:
+        inp = slot.inp
+        try:
+            msg = inp.msg_type.decode(payload)
+        except ProtocolError as exc:
+            self._invalid(slot, key, exc)
+            return
+        slot.received += 1
+        t = getattr(msg, "t", -math.inf)
+        advanced = t > self._t
+        if advanced:
+            self._t = t
+        self._run(key, inp.handler, msg)
+        if advanced and self.spec.periodic:
+            self._periodic(t)
+
+    def _invalid(self, slot: _Slot, key: str, exc: ProtocolError) -> None:
+        slot.invalid += 1
+        self.bus.invalid += 1
+        self._log.warn(key, f"dropped malformed message on {key}: {exc}")
+        if slot.inp.on_invalid is not None:
+            self._run(key, slot.inp.on_invalid, key, exc)
+
+    def _run(self, what: str, fn: Callable[..., Any], *args: Any) -> None:
+        try:
+            outs = fn(*args)
+            if outs:
+                self._publish(outs)
+        except Exception as exc:  # one bad message must not stop the node: count, report
+            self._failed(what, exc)
+            return
+        self._failing = 0
+
+    def _periodic(self, t: float) -> None:
+        for i, p in enumerate(self.spec.periodic):
+            if t >= self._due[i]:
+                self._due[i] = t + p.period
+                self._run(f"periodic {p.period:g} s", p.handler, t)
+
+    def _publish(self, outs: Out) -> None:
+        publish = self.bus.publish
+        for key, msg in outs:
+            if key not in self._writes:
+                raise BusError(f"{self.spec.name}: {key} is not among the spec's outputs")
+            publish(key, msg)
+            self.published += 1
+
+    def _failed(self, what: str, exc: Exception) -> None:
+        self.errors += 1
+        self._failing += 1
+        self._log.warn(
+            f"error/{what}",
+            f"{self.spec.name}: handler for {what} raised {type(exc).__name__}: {exc} "
+            f"({self._failing} in a row, {self.errors} in all)",
+        )
+        if log.isEnabledFor(logging.DEBUG):
+            log.debug("traceback", exc_info=exc)
+        if self._failing < self.spec.max_failures:
+            return
+        t = self._t if math.isfinite(self._t) else 0.0
+        outs: Out = []
+        if self.spec.safe is not None:
+            try:
+                outs = list(self.spec.safe(t))
+            except Exception:  # the safe output itself failing leaves only the report
+                log.exception("%s: safe output failed", self.spec.name)
+        if self._failing == self.spec.max_failures:
+            self.faults += 1
+            log.error(
+                "%s: %d handler failures in a row (last on %s: %s); sending the safe output",
+                self.spec.name, self._failing, what, exc,
+            )
+            outs.append((keys.faults(self.spec.robot), Fault(
+                t=t, component=self.spec.name, input=what, failures=self._failing,
+                reason=f"{type(exc).__name__}: {exc}"[:500])))
+        for key, msg in outs:
+            self.bus.publish(key, msg)
+
+    def _locked(self, fn: Callable[..., Any]) -> Callable[..., Any]:
+        def call(*args: Any) -> Any:
+            with self._lock:
+                return fn(*args)
+
+        return call
+
+    def _note_time(self, t: float) -> None:
+        if t > self._t:
+            self._t = t
+
+    # -- loop side ----------------------------------------------------------------------
+    def _offer_loop(self, inp: Input[Any], key: str, payload: bytes) -> None:
+        loop, inbox = self._loop, self._loop_inbox
+        assert loop is not None and inbox is not None
+        with contextlib.suppress(RuntimeError):  # the loop is closing
+            loop.call_soon_threadsafe(inbox.put_nowait, (inp, key, payload))
+
+    async def _loop_worker(self) -> None:
+        assert self._loop_inbox is not None
+        while True:
+            inp, key, payload = await self._loop_inbox.get()
+            try:
+                msg = inp.msg_type.decode(payload)
+            except ProtocolError as exc:
+                self.bus.invalid += 1
+                self._log.warn(key, f"dropped malformed message on {key}: {exc}")
+                if inp.on_invalid is not None:
+                    with self._lock:
+                        self._run(key, inp.on_invalid, key, exc)
+                continue
+            try:
+                outs = await inp.handler(msg, self.bus)
+            except Exception as exc:
+                with self._lock:
+                    self._failed(key, exc)
+                continue
+            with self._lock:
+                self._note_time(getattr(msg, "t", -math.inf))
+                self._run(key, lambda o=outs: o)
+
+    async def _start(self, start: Callable[[Bus], Awaitable[Out]]) -> None:
+        try:
+            outs = await start(self.bus)
+        except Exception as exc:
+            with self._lock:
+                self._failed("start", exc)
+            return
+        with self._lock:
+            self._run("start", lambda: outs)
+
+    async def _timer(self, timer: Timer) -> None:
+        while True:
+            with self._lock:
+                try:
+                    outs, next_at = timer.handler(time.monotonic())
+                    if outs:
+                        self._note_time(getattr(outs[-1][1], "t", -math.inf))
+                        self._publish(outs)
+                except Exception as exc:
+                    self._failed("timer", exc)
+                    next_at = time.monotonic() + 0.01
+            if next_at is None:
+                return
+            await asyncio.sleep(max(0.0, next_at - time.monotonic()))
+
+    async def run(self) -> None:
+        """Declare everything, go live, and run until cancelled (or a timer finishes)."""
+        spec, bus = self.spec, self.bus
+        self._loop = asyncio.get_running_loop()
+        for q in spec.queryables:
+            bus.serve(q.key, self._locked(q.handler), direct=True)
+        tasks: list[asyncio.Future[Any]] = []
+        try:
+            if any(i.on_loop for i in spec.inputs):
+                self._loop_inbox = asyncio.Queue()
+                tasks.append(asyncio.ensure_future(self._loop_worker()))
+            for inp in spec.inputs:
+                if inp.on_loop:
+                    self._undeclares.append(
+                        bus.listen(inp.key, lambda k, p, i=inp: self._offer_loop(i, k, p)))
+            if self._slots and bus.threaded:
+                self._thread = threading.Thread(
+                    target=self._dispatch, name=f"{spec.name}-dispatch", daemon=True)
+                self._thread.start()
+            for slot in self._slots:
+                self._undeclares.append(
+                    bus.listen(slot.inp.key, lambda k, p, s=slot: self._offer(s, k, p)))
+            bus.ready()
+            if spec.start is not None:
+                tasks.append(asyncio.ensure_future(self._start(spec.start)))
+            timers = [asyncio.ensure_future(self._timer(t)) for t in spec.timers]
+            tasks += timers
+            if timers:
+                await asyncio.gather(*timers)
+            else:
+                await asyncio.Event().wait()
+        finally:
+            for undeclare in self._undeclares:
+                with contextlib.suppress(Exception):
+                    undeclare()
+            self._stopping = True
+            self._wake.set()
+            if self._thread is not None:
+                # Bounded: a handler is short by contract; a stuck one must not hang exit.
+                await asyncio.get_running_loop().run_in_executor(None, self._thread.join, 1.0)
+            for task in tasks:
+                task.cancel()
+            for task in tasks:
+                with contextlib.suppress(asyncio.CancelledError, Exception):
+                    await task
+            if spec.stop is not None:
+                spec.stop()
+
+    def stats(self) -> dict[str, Any]:
+        """Counters per inline input, plus handler errors and faults."""
+        out: dict[str, Any] = {
+            s.inp.key: {"received": s.received, "dropped": s.dropped, "invalid": s.invalid}
+            for s in self._slots
+        }
+        out["errors"] = self.errors
+        out["faults"] = self.faults
+        return out
+
+
+async def run_spec(bus: Bus, spec: NodeSpec) -> Runner:
+    """Run ``spec`` on ``bus`` until cancelled (or its timers finish); returns the runner."""
+    runner = Runner(bus, spec)
+    await runner.run()
+    return runner
 
 
 def add_bus_args(parser: argparse.ArgumentParser) -> None:
@@ -129,6 +600,16 @@ async def _serve(component: str, args: argparse.Namespace, main: Main) -> int:
     finally:
         await bus.aclose()
     return 0
+
+
+def serve(spec: NodeSpec, args: argparse.Namespace) -> int:
+    """Run the node ``spec`` as a process on the bus the CLI ``args`` name (see
+    :func:`add_bus_args`); returns the exit code."""
+
+    async def main(bus: Bus, _args: argparse.Namespace) -> None:
+        await run_spec(bus, spec)
+
+    return run_node(spec.name, args, main)
 
 
 def run_node(component: str, args: argparse.Namespace, main: Main) -> int:

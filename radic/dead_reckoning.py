@@ -24,6 +24,8 @@ import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
+from geometry.odometry import diff_drive_step, metres_per_count
+
 __all__ = ["DeadReckoning", "OdomPose", "WheelGeometry"]
 
 
@@ -54,12 +56,15 @@ class WheelGeometry:
     @property
     def c_m_left(self) -> float:
         """c_mL = pi D_L / (n_L C_e) [m per count]."""
-        return math.pi * self.wheel_diameter_left / (self.gear_ratio_left * self.counts_per_rev)
+        return metres_per_count(wheel_diameter=self.wheel_diameter_left,
+                                gear_ratio=self.gear_ratio_left, counts_per_rev=self.counts_per_rev)
 
     @property
     def c_m_right(self) -> float:
         """c_mR = pi D_R / (n_R C_e) [m per count]."""
-        return math.pi * self.wheel_diameter_right / (self.gear_ratio_right * self.counts_per_rev)
+        return metres_per_count(wheel_diameter=self.wheel_diameter_right,
+                                gear_ratio=self.gear_ratio_right,
+                                counts_per_rev=self.counts_per_rev)
 
     def to_dict(self) -> dict[str, float]:
         """Plain dict; round-trips through :meth:`from_dict`."""
@@ -92,7 +97,7 @@ class WheelGeometry:
 @dataclass(frozen=True, slots=True)
 class OdomPose:
     """A pose in the odom frame: t [s sim time], x, y [m], theta [rad] (unwrapped
-    sum of dtheta; use ``math.atan2(sin, cos)`` to wrap)."""
+    sum of dtheta; wrap with ``geometry.angles.wrap_angle``)."""
 
     t: float
     x: float
@@ -147,10 +152,8 @@ class DeadReckoning:
             )
             return self.pose
         self._ref = (left, right)
-        du = (du_r + du_l) / 2.0
-        dtheta = (du_r - du_l) / g.wheel_base
         p = self.pose
-        theta = p.theta + dtheta
-        self.pose = OdomPose(t, p.x + du * math.cos(theta), p.y + du * math.sin(theta), theta)
-        self.distance += abs(du)
+        step = diff_drive_step(p.x, p.y, p.theta, du_l, du_r, wheel_base=g.wheel_base)
+        self.pose = OdomPose(t, step.x, step.y, step.theta)
+        self.distance += abs(step.travel)
         return self.pose

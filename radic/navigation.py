@@ -144,6 +144,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from geometry.angles import wrap_angle
+from geometry.free_space import arc_free_distance, forward_free_distance
 from radic.core import Goal, GoalStrategy, OrderedBlocking, Radic
 from radic.dead_reckoning import DeadReckoning, OdomPose, WheelGeometry
 from radic.floating import floating_sequence
@@ -161,10 +163,8 @@ __all__ = [
     "PlanRejected",
     "Timeout",
     "Within",
-    "arc_free_distance",
     "carrot",
     "clear_of",
-    "forward_free_distance",
     "free_ratio",
     "guard_speed",
     "guarded_cmd",
@@ -172,14 +172,6 @@ __all__ = [
     "sonar_points",
     "to_cmd",
 ]
-
-TWO_PI = 2.0 * math.pi
-
-
-def wrap(a: float) -> float:
-    """Angle wrapped to [-pi, pi) [rad]."""
-    return (a + math.pi) % TWO_PI - math.pi
-
 
 @dataclass(frozen=True)
 class NavConfig:
@@ -277,49 +269,7 @@ class NavConfig:
         return cls(**d)
 
 
-# --- range geometry (the guard) ---------------------------------------------------
-# The same checks as the reactive layer's speed governor
-# (components.reactive.schemas), kept here so that RADIC does not import its code.
-
-
-def forward_free_distance(points: np.ndarray, *, half_width: float) -> float:
-    """Distance [m] a disc of radius ``half_width`` [m] can drive straight ahead among
-    ``points`` (N, 2) [m]; ``inf`` if nothing is ahead, 0 if a point is inside it."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    if pts.shape[0] == 0:
-        return math.inf
-    x, y = pts[:, 0], pts[:, 1]
-    sel = (np.abs(y) < half_width) & (x > -half_width)
-    if not np.any(sel):
-        return math.inf
-    free = x[sel] - np.sqrt(half_width * half_width - y[sel] ** 2)
-    return float(max(0.0, free.min()))
-
-
-def arc_free_distance(
-    points: np.ndarray, *, half_width: float, curvature: float, horizon: float,
-    step: float = 0.02,
-) -> float:
-    """Distance [m] the disc can travel on an arc of ``curvature`` [1/m] (positive
-    turns left) starting straight ahead, up to ``horizon`` [m], sampled every
-    ``step`` [m]; ``horizon`` if nothing is touched."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    if pts.shape[0] == 0:
-        return horizon
-    near = pts[np.hypot(pts[:, 0], pts[:, 1]) <= horizon + 2 * half_width]
-    if near.shape[0] == 0:
-        return horizon
-    s = np.arange(step, horizon + step / 2, step)
-    if abs(curvature) < 1e-6:
-        cx, cy = s, np.zeros_like(s)
-    else:
-        cx = np.sin(curvature * s) / curvature
-        cy = (1.0 - np.cos(curvature * s)) / curvature
-    d2 = (near[None, :, 0] - cx[:, None]) ** 2 + (near[None, :, 1] - cy[:, None]) ** 2
-    hit = np.flatnonzero((d2 < half_width * half_width).any(axis=1))
-    if hit.size == 0:
-        return horizon
-    return float(s[hit[0]] - step)
+# --- range points (the guard's input; its free distances are geometry.free_space) --
 
 
 def scan_points(ranges: Sequence[float] | np.ndarray, angle_min: float, angle_increment: float,
@@ -522,7 +472,7 @@ class NavigationAdapter:
         """Odom-frame pose -> map frame (theta wrapped)."""
         x0, y0, t0 = self.start_pose
         c, s = math.cos(t0), math.sin(t0)
-        return x0 + c * x - s * y, y0 + s * x + c * y, wrap(t0 + theta)
+        return x0 + c * x - s * y, y0 + s * x + c * y, wrap_angle(t0 + theta)
 
     def _conditions(self, eps: float) -> tuple[Any, ...]:
         if self.config.goal_timeout is not None:
@@ -619,7 +569,7 @@ class NavigationAdapter:
         if cfg.reactive_invert and v >= 0.0 and w != 0.0:
             a = math.copysign(max(abs(a), math.acos(ratio)), w)
         if v < 0.0:
-            a = wrap(math.pi - a)  # reversing: the motion points backwards
+            a = wrap_angle(math.pi - a)  # reversing: the motion points backwards
         g = cfg.reactive_gain * (1.0 + cfg.reactive_urgency * (1.0 - ratio)) / (q * q)
         return NavAction(v, w, g * math.cos(a), g * math.sin(a))
 
@@ -1021,7 +971,7 @@ class NavigationRadic:
         p = self.odom.pose
         if p is None:
             x0, y0, th0 = self.adapter.start_pose
-            return 0.0, x0, y0, wrap(th0)
+            return 0.0, x0, y0, wrap_angle(th0)
         x, y, th = self.adapter.odom_to_map(p.x, p.y, p.theta)
         return p.t, x, y, th
 

@@ -3,8 +3,9 @@
 Reads ``reactive/cmd_vel`` (DropOldest: one output per command, F3), ``encoders``
 (DropOldest: every reading is integrated by dead reckoning), ``plan`` (Fifo; a payload the
 codec refuses gets a ``rejected`` event naming the reason) and ``scan`` / ``sonar``
-(Latest: the exteroceptive S-change for the range guard, see :mod:`radic.navigation`; once a scan
-arrives the sonar subscription is closed and the guard uses the laser alone). Writes one
+(Latest: the exteroceptive S-change for the range guard, see :mod:`radic.navigation`; while the
+laser is fresh the sonar is not processed, and when it goes stale the guard falls back to the
+sonar). Writes one
 ``cmd_vel`` per intercepted reactive command, stamped with that command's ``t`` (F3); a stop
 when the reactive layer has been silent for more than ``--silence-timeout`` seconds of sim time
 (judged by encoder stamps; repeated every timeout while silent); ``radic/status``
@@ -14,7 +15,8 @@ are configured (likewise while anyone subscribes).
 Serves ``pose`` queries with the dead-reckoned pose in the map frame.
 
 :class:`RadicNode` is the logic as ``on_<input>(msg) -> [(key, message), ...]``, so a
-test drives it with plain messages; :func:`main` wires it to a bus.
+test drives it with plain messages; :func:`node_spec` declares it for the node runner
+(:mod:`protocol.node`), which wires it to a bus.
 
 Configuration: defaults < the scenario (``--scenario NAME --set k=v``: start pose,
 robot geometry, speed, epsilon, floating points, goal timeout, avoid-past) < explicit
@@ -24,8 +26,6 @@ flags.
 from __future__ import annotations
 
 import argparse
-import asyncio
-import contextlib
 import logging
 import math
 import sys
@@ -34,13 +34,12 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from protocol import keys
-from protocol.bus import DropOldest, Fifo, Latest, RateLimitedLog
+from protocol.bus import Bus, DropOldest, Fifo, Latest, RateLimitedLog
 from protocol.messages import (
     CmdVel,
     Compass,
     Encoders,
     FieldStrength,
-    Message,
     Plan,
     Pose,
     RadicEvent,
@@ -48,14 +47,21 @@ from protocol.messages import (
     Scan,
     Sonar,
 )
-from protocol.node import add_bus_args, run_node
+from protocol.node import (
+    Input,
+    NodeSpec,
+    Out,
+    Output,
+    Queryable,
+    add_bus_args,
+    run_spec,
+    serve,
+)
 from radic.dead_reckoning import WheelGeometry
 from radic.navigation import NavConfig, NavEvent, NavigationRadic, scan_points, sonar_points
 from radic.virtual_sensors import CompassRadic, FieldPoint, FieldRadic
 
 log = logging.getLogger("radic.node")
-
-Out = list[tuple[str, Message]]
 
 
 @dataclass(frozen=True)
@@ -117,6 +123,8 @@ class RadicNode:
         self._next_sensor = -math.inf
         self.stops = 0
         self.commands = 0
+        self._laser_t: float | None = None  # stamp of the newest laser scan [s]
+        self.sonar_skipped = 0  # sonar cycles left unprocessed while the laser was fresh
         self.listening: Callable[[str], bool] = lambda key: True
         """Whether anyone subscribes to a key; the process sets it to ``bus.matched`` so that
         the compass and field detector are computed and sent only while someone listens."""
@@ -184,6 +192,7 @@ class RadicNode:
 
     def on_scan(self, msg: Scan) -> Out:
         """A laser scan: obstacle points for the range guard (S-change)."""
+        self._laser_t = msg.t
         fov = (msg.angle_min, msg.angle_min + msg.angle_increment * (len(msg.ranges) - 1))
         self.nav.on_ranges(msg.t, "laser", scan_points(msg.ranges, msg.angle_min,
                                                        msg.angle_increment, msg.range_max),
@@ -191,7 +200,12 @@ class RadicNode:
         return []
 
     def on_sonar(self, msg: Sonar) -> Out:
-        """A sonar cycle: obstacle points for the range guard (S-change)."""
+        """A sonar cycle: obstacle points for the range guard (S-change). The laser's beams
+        cover the ring's field of view at finer resolution, so while the laser is fresh
+        the sonar is not processed; when the laser goes stale the guard falls back to it."""
+        if self._laser_t is not None and msg.t - self._laser_t <= self.nav.config.guard_max_age:
+            self.sonar_skipped += 1
+            return []
         self.nav.on_ranges(msg.t, "sonar", sonar_points(msg.angles, msg.ranges, msg.fov,
                                                         msg.range_max))
         return []
@@ -207,7 +221,11 @@ class RadicNode:
             log.info("plan %d accepted: %d points", msg.plan_id, len(msg.points))
         return self._events(events)
 
-    def on_bad_plan(self, error: Exception) -> Out:
+    def stop(self, t: float) -> Out:
+        """The safe output: a stop at sim time t [s]."""
+        return [(self.k_cmd, CmdVel(t=t, v=0.0, w=0.0))]
+
+    def on_bad_plan(self, key: str, error: Exception) -> Out:
         """A plan payload the codec refused (NaN, wrong types, mismatched fields...): a
         ``rejected`` event naming the reason; the current plan stands. Its plan id could
         not be read, so the event carries -1; it is stamped with the last sim time seen."""
@@ -270,6 +288,9 @@ def build_parser() -> argparse.ArgumentParser:
     n.add_argument("--floating-points", action=argparse.BooleanOptionalAction, default=None,
                    help="§4.3.3 floating points")
     n.add_argument("--floating-epsilon", type=float, help="eps' for floating points [m]")
+    n.add_argument("--floating-lookahead", type=float, metavar="M",
+                   help="pure-pursuit carrot distance along the leg while floating points "
+                   "are on [m]; 0 = no carrot")
     n.add_argument("--floating-type2", action=argparse.BooleanOptionalAction, default=None,
                    help="also create type-2 outgoing points at sharp turns")
     n.add_argument("--goal-timeout", type=float, help="per-goal timeout [s sim time]; 0 = off")
@@ -326,6 +347,7 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
         if getattr(args, flag) is not None:
             params[key] = getattr(args, flag)
     for flag in ("speed", "epsilon", "floating_points", "floating_epsilon", "floating_type2",
+                 "floating_lookahead",
                  "avoid_past",
                  "max_plan_points", "goal_gain", "range_guard", "goal_clearance"):
         if getattr(args, flag) is not None:
@@ -357,77 +379,61 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
 # --- process -------------------------------------------------------------------------
 
 
-async def main(bus: Any, args: argparse.Namespace, node: RadicNode | None = None) -> None:
+def node_spec(node: RadicNode) -> NodeSpec:
+    """The mediator as data: what it reads, writes and serves, and its safe output (a stop)."""
+    r = node.robot
+
+    async def start(bus: Bus) -> Out:
+        node.listening = bus.matched
+        log.info("ready: robot %s, start %s, %s", r, node.nav.adapter.start_pose,
+                 node.nav.config.to_dict())
+        return []
+
+    return NodeSpec(
+        name="radic",
+        robot=r,
+        inputs=[
+            # F3, one command out per command in: a bounded window rather than latest-only,
+            # so a momentary stall delays commands instead of skipping them (drops counted).
+            Input(keys.reactive_cmd_vel(r), CmdVel, node.on_reactive, DropOldest(64)),
+            Input(keys.encoders(r), Encoders, node.on_encoders, DropOldest(64)),
+            Input(keys.plan(r), Plan, node.on_plan, Fifo(), on_invalid=node.on_bad_plan),
+            Input(keys.scan(r), Scan, node.on_scan, Latest()),
+            Input(keys.sonar(r), Sonar, node.on_sonar, Latest()),
+        ],
+        outputs=[
+            Output(node.k_cmd, CmdVel),
+            Output(node.k_status, RadicStatus),
+            Output(node.k_events, RadicEvent),
+            Output(node.k_compass, Compass),
+            Output(node.k_field, FieldStrength),
+        ],
+        queryables=[Queryable(keys.pose(r), Pose, node.pose)],
+        safe=node.stop,
+        start=start,
+        stop=lambda: log.info("stopping after %d commands, %d stops", node.commands, node.stops),
+    )
+
+
+def spec_from_args(args: argparse.Namespace) -> NodeSpec:
+    """The node spec the command line describes; ValueError names a bad flag or field."""
+    return node_spec(RadicNode(**configure(args)))
+
+
+async def main(bus: Bus, args: argparse.Namespace, node: RadicNode | None = None) -> None:
     """Run the mediator on ``bus`` until cancelled."""
-    if node is None:
-        node = RadicNode(**configure(args))
-    robot = args.robot
-    # F3, one command out per command in: a bounded queue rather than latest-only, so a
-    # momentary stall delays commands instead of skipping them (drops are counted).
-    reactive = bus.subscribe(keys.reactive_cmd_vel(robot), CmdVel, DropOldest(64))
-    encoders = bus.subscribe(keys.encoders(robot), Encoders, DropOldest(64))
-
-    def bad_plan(key: str, error: Exception) -> None:
-        for k, m in node.on_bad_plan(error):
-            bus.publish(k, m)
-
-    plans = bus.subscribe(keys.plan(robot), Plan, Fifo(), on_invalid=bad_plan)
-    scans = bus.subscribe(keys.scan(robot), Scan, Latest())
-    sonars = bus.subscribe(keys.sonar(robot), Sonar, Latest())
-    bus.serve(keys.pose(robot), node.pose)
-    bus.ready()
-    log.info("ready: robot %s, start %s, %s", robot, node.nav.adapter.start_pose,
-             node.nav.config.to_dict())
-
-    async def pump(sub: Any, handler: Any) -> None:
-        async for msg in sub:
-            try:
-                outs = handler(msg)
-            except Exception:  # a bug on one message must not stop the mediator
-                node.errors += 1
-                log.exception("error handling %s (%d so far)", sub.key, node.errors)
-                continue
-            for key, m in outs:
-                bus.publish(key, m)
-
-    def on_scan(msg: Scan) -> Out:
-        # The laser's beams cover the sonar ring's field of view at finer resolution, so
-        # once a scan arrives the range guard takes the laser alone, and the sonar stream,
-        # which it would no longer need, is unsubscribed rather than received and ignored.
-        if not sonars.closed:
-            sonars.close()
-            log.info("laser present: the range guard uses it; sonar unsubscribed")
-            node.nav.forget_ranges("sonar")
-        return node.on_scan(msg)
-
-    node.listening = bus.matched
-    tasks = [
-        asyncio.ensure_future(pump(reactive, node.on_reactive)),
-        asyncio.ensure_future(pump(encoders, node.on_encoders)),
-        asyncio.ensure_future(pump(plans, node.on_plan)),
-        asyncio.ensure_future(pump(scans, on_scan)),
-        asyncio.ensure_future(pump(sonars, node.on_sonar)),
-    ]
-    try:
-        await asyncio.gather(*tasks)
-    finally:
-        for t in tasks:
-            t.cancel()
-        for t in tasks:
-            with contextlib.suppress(asyncio.CancelledError):
-                await t
+    await run_spec(bus, node_spec(node if node is not None else RadicNode(**configure(args))))
 
 
 def cli(argv: list[str] | None = None) -> int:
     """Entry point of ``python -m radic``."""
     args = build_parser().parse_args(argv)
     try:
-        kwargs = configure(args)
+        spec = spec_from_args(args)
     except ValueError as exc:
         print(f"radic: {exc}", file=sys.stderr)
         return 2
-    node = RadicNode(**kwargs)
-    return run_node("radic", args, lambda bus, a: main(bus, a, node))
+    return serve(spec, args)
 
 
 if __name__ == "__main__":

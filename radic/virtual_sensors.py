@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from geometry.angles import wrap_angle
 from radic.core import Goal, GoalStrategy, NoBlocking, Radic
 from radic.dead_reckoning import DeadReckoning, OdomPose, WheelGeometry
 
@@ -35,10 +36,6 @@ __all__ = [
     "FieldRadic",
     "FieldReading",
 ]
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _state(state: OdomPose | None, s_change: OdomPose | None) -> OdomPose:
@@ -74,7 +71,7 @@ class CompassAdapter:
     ) -> list[Goal[_Reference]]:
         """Reference directions [rad, map frame] -> odom-frame goals."""
         return [
-            Goal(_Reference(_wrap(d - self.start_theta), d), (), ordered=False)
+            Goal(_Reference(wrap_angle(d - self.start_theta), d), (), ordered=False)
             for d in (d_goals or ())
         ]
 
@@ -91,13 +88,13 @@ class CompassAdapter:
     ) -> _Reference:
         """The reference's bearing relative to the current heading."""
         ref = goal.value
-        ref.bearing = _wrap(ref.odom_direction - state.theta)
+        ref.bearing = wrap_angle(ref.odom_direction - state.theta)
         return ref
 
     def choose_action(self, goal: Goal[_Reference], action: CompassReading) -> CompassReading:
         """Heading = reference direction minus its relative bearing."""
         ref = goal.value
-        return CompassReading(action.t, _wrap(ref.map_direction - ref.bearing))
+        return CompassReading(action.t, wrap_angle(ref.map_direction - ref.bearing))
 
 
 class CompassRadic:

@@ -18,20 +18,30 @@ the node runs as fast as it can and logs the real-time factor it achieves.
 from __future__ import annotations
 
 import argparse
-import asyncio
 import logging
 import math
 import sys
-import time
+from collections.abc import Callable
 from typing import Any
 
 from protocol import keys
-from protocol.bus import Latest, RateLimitedLog, Subscription
+from protocol.bus import Bus, Latest, RateLimitedLog
 from protocol.messages import Clock, CmdVel, Encoders, Scan, Sonar, Truth, World
-from protocol.node import add_bus_args, run_node
+from protocol.node import (
+    Input,
+    NodeSpec,
+    Out,
+    Output,
+    Queryable,
+    Timer,
+    add_bus_args,
+    run_spec,
+    serve,
+)
 from sim.robot import CommandStatus
 from sim.scenario import ScenarioError, list_scenarios, load_scenario, parse_set_args
-from sim.simulation import Output, Rates, Simulation
+from sim.simulation import Output as SimOutput
+from sim.simulation import Rates, Simulation
 from sim.world import DT
 
 COMPONENT = "sim"
@@ -41,7 +51,7 @@ MAX_BATCH = 10  # physics steps between yields to the event loop
 log = logging.getLogger("sim.node")
 
 
-def to_message(out: Output) -> tuple[str, Any]:
+def to_message(out: SimOutput) -> tuple[str, Any]:
     """The key and message for one simulation output."""
     d = out.data
     if out.kind == "clock":
@@ -76,29 +86,35 @@ def to_message(out: Output) -> tuple[str, Any]:
 
 
 class SimNode:
-    """Couples a :class:`Simulation` to a bus (zenoh or memory)."""
+    """The simulator process's handlers, free of I/O: commands in, the stepping paced by
+    a wall-clock timer (:meth:`tick`), sensor streams out."""
 
     def __init__(
         self,
         *,
-        bus: Any,
         sim: Simulation,
         rtf: float = 1.0,
+        duration: float | None = None,
         report_interval: float = REPORT_INTERVAL,
     ) -> None:
-        """bus: the component's bus; sim: the simulation; rtf: real-time factor (> 0);
-        report_interval [s of wall time]: how often to check the achieved factor."""
+        """sim: the simulation; rtf: real-time factor (> 0); duration [s of sim time] after
+        which the node finishes (None: run until stopped); report_interval [s of wall
+        time]: how often to check the achieved factor."""
         if not rtf > 0:
             raise ValueError(f"--rtf must be > 0, got {rtf}")
-        self.bus = bus
         self.sim = sim
         self.rtf = rtf
         self.rejected: dict[str, int] = {rid: 0 for rid in sim.robots}
         self.clamped: dict[str, int] = {rid: 0 for rid in sim.robots}
         self._warn = RateLimitedLog(log)
-        self._subs: dict[str, Subscription[CmdVel]] = {}
         self.achieved_rtf: float | None = None
         self.report_interval = report_interval
+        dt = sim.world.dt
+        self._end = None if duration is None else sim.t + duration - 0.5 * dt
+        self._wall0: float | None = None
+        self._sim0 = sim.t
+        self._report_wall = 0.0
+        self._report_sim = sim.t
 
     def world_message(self, payload: bytes | None = None) -> World:
         """The ``sim/world`` reply: bounds, known and unknown static obstacles, moving ones."""
@@ -111,26 +127,10 @@ class SimNode:
             dynamic=w.dynamic_polygons(),
         )
 
-    def start(self) -> None:
-        """Subscribe to every robot's cmd_vel, serve the world, publish t = 0, declare ready."""
-        for rid in self.sim.robots:
-            self._subs[rid] = self.bus.subscribe(keys.cmd_vel(rid), CmdVel, Latest())
-        self.bus.serve(keys.world(), self.world_message)
-        self.publish(self.sim.outputs_now())
-        self.bus.ready()
+    def on_cmd_vel(self, rid: str) -> Callable[[CmdVel], Out]:
+        """The handler of robot ``rid``'s cmd_vel: the base takes it at the next step."""
 
-    def publish(self, outputs: list[Output]) -> None:
-        """Publish simulation outputs as messages."""
-        for out in outputs:
-            key, msg = to_message(out)
-            self.bus.publish(key, msg)
-
-    def take_commands(self) -> None:
-        """Hand each robot its newest cmd_vel, if one arrived."""
-        for rid, sub in self._subs.items():
-            msg = sub.get_nowait()
-            if msg is None:
-                continue
+        def handle(msg: CmdVel) -> Out:
             result = self.sim.command(rid, msg.v, msg.w)
             if result.status is CommandStatus.REJECTED:
                 self.rejected[rid] += 1
@@ -141,58 +141,91 @@ class SimNode:
             elif result.status is CommandStatus.CLAMPED:
                 self.clamped[rid] += 1
                 self._warn.warn(f"clamp/{rid}", f"{keys.cmd_vel(rid)}: {result.reason}")
+            return []
 
-    def step(self) -> None:
-        """One physics step: take commands, step, publish what fell due."""
-        self.take_commands()
-        self.publish(self.sim.step())
+        return handle
 
-    async def run(self, duration: float | None = None) -> None:
-        """Step paced at ``rtf`` until cancelled or ``duration`` [s of sim time] has passed."""
-        dt = self.sim.world.dt
-        wall0 = time.monotonic()
-        sim0 = self.sim.t
-        report_wall, report_sim = wall0, sim0
-        end = None if duration is None else sim0 + duration - 0.5 * dt
+    def step(self) -> Out:
+        """One physics step; what fell due, as messages."""
+        return [to_message(o) for o in self.sim.step()]
 
-        def finished() -> bool:
-            return end is not None and self.sim.t >= end
+    def finished(self) -> bool:
+        """Whether the sim-time duration has run out."""
+        return self._end is not None and self.sim.t >= self._end
 
-        while not finished():
-            now = time.monotonic()
-            target = sim0 + (now - wall0) * self.rtf  # the sim time due by now
-            if target - self.sim.t > 0.1 * self.rtf:
-                # Over 0.1 s of wall time behind: run flat out but drop the backlog, so the
-                # world never fast-forwards in a burst past the other components.
-                wall0, sim0 = now, self.sim.t
-                target = self.sim.t + dt
-            n = 0
-            while n < MAX_BATCH and self.sim.t < target and not finished():
-                self.step()
-                n += 1
-            if now - report_wall >= self.report_interval:
-                self.achieved_rtf = (self.sim.t - report_sim) / (now - report_wall)
-                if self.achieved_rtf < 0.9 * self.rtf:
-                    log.warning(
-                        "cannot keep up: real-time factor %.2f of the %.2f asked for",
-                        self.achieved_rtf,
-                        self.rtf,
-                    )
-                report_wall, report_sim = now, self.sim.t
-            # Yield to the loop (commands, queries) until the next step falls due.
-            next_due = wall0 + (self.sim.t - sim0) / self.rtf
-            await asyncio.sleep(max(0.0, next_due - time.monotonic()))
+    def tick(self, now: float) -> tuple[Out, float | None]:
+        """Pace the stepping at ``rtf``: given the wall time ``now`` [s, monotonic], run the
+        steps due by then (at most MAX_BATCH) and return their messages and the wall time
+        of the next step, or None once the duration has run out. The first call publishes
+        the state at the start time."""
+        sim = self.sim
+        if self._wall0 is None:
+            self._wall0, self._sim0 = now, sim.t
+            self._report_wall, self._report_sim = now, sim.t
+            return [to_message(o) for o in sim.outputs_now()], now
+        if self.finished():
+            return [], None
+        dt = sim.world.dt
+        target = self._sim0 + (now - self._wall0) * self.rtf  # the sim time due by now
+        if target - sim.t > 0.1 * self.rtf:
+            # Over 0.1 s of wall time behind: run flat out but drop the backlog, so the
+            # world never fast-forwards in a burst past the other components.
+            self._wall0, self._sim0 = now, sim.t
+            target = sim.t + dt
+        out: Out = []
+        n = 0
+        while n < MAX_BATCH and sim.t < target and not self.finished():
+            out += self.step()
+            n += 1
+        if now - self._report_wall >= self.report_interval:
+            self.achieved_rtf = (sim.t - self._report_sim) / (now - self._report_wall)
+            if self.achieved_rtf < 0.9 * self.rtf:
+                log.warning(
+                    "cannot keep up: real-time factor %.2f of the %.2f asked for",
+                    self.achieved_rtf,
+                    self.rtf,
+                )
+            self._report_wall, self._report_sim = now, sim.t
+        if self.finished():
+            return out, None
+        return out, self._wall0 + (sim.t - self._sim0) / self.rtf
 
     def stats(self) -> dict[str, Any]:
-        """Counters: rejected and clamped commands, invalid cmd_vel payloads, per robot."""
+        """Counters: rejected and clamped commands, per robot."""
         return {
-            rid: {
-                "rejected": self.rejected[rid],
-                "clamped": self.clamped[rid],
-                "invalid": self._subs[rid].invalid if rid in self._subs else 0,
-            }
+            rid: {"rejected": self.rejected[rid], "clamped": self.clamped[rid]}
             for rid in self.sim.robots
         }
+
+
+def node_spec(node: SimNode, robot: str = keys.DEFAULT_ROBOT) -> NodeSpec:
+    """The simulator as data: every robot's cmd_vel in (latest only: a stale command is
+    worth nothing to a base); clock, encoders, sonar, scan and truth out; the world
+    queryable; the stepping as a wall-clock timer. ``robot`` is the id its liveliness
+    token carries."""
+    sim = node.sim
+    outputs = [Output(keys.clock(), Clock)]
+    for rid in sim.robots:
+        outputs += [
+            Output(keys.encoders(rid), Encoders),
+            Output(keys.truth(rid), Truth),
+            Output(keys.sonar(rid), Sonar),
+            Output(keys.scan(rid), Scan),
+        ]
+
+    def stop() -> None:
+        log.info("stopped at t=%.2f s; commands: %s", sim.t, node.stats())
+
+    return NodeSpec(
+        name=COMPONENT,
+        robot=robot,
+        inputs=[Input(keys.cmd_vel(rid), CmdVel, node.on_cmd_vel(rid), Latest())
+                for rid in sim.robots],
+        outputs=outputs,
+        queryables=[Queryable(keys.world(), World, node.world_message)],
+        timers=[Timer(node.tick)],
+        stop=stop,
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -262,31 +295,33 @@ def make_simulation(args: argparse.Namespace) -> Simulation:
     )
 
 
-async def main(bus: Any, args: argparse.Namespace) -> None:
+def spec_from_args(args: argparse.Namespace) -> NodeSpec:
+    """The node spec the command line describes; ScenarioError or ValueError names a bad
+    flag or field."""
+    for flag in ("rtf", "dt", "duration", "encoder_rate", "truth_rate", "clock_rate"):
+        value = getattr(args, flag)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ValueError(
+                f"--{flag.replace('_', '-')} must be a positive finite number, got {value}"
+            )
+    sim = getattr(args, "simulation", None) or make_simulation(args)
+    return node_spec(SimNode(sim=sim, rtf=args.rtf, duration=args.duration), args.robot)
+
+
+async def main(bus: Bus, args: argparse.Namespace) -> None:
     """Run the simulator node on ``bus``."""
     sim = args.simulation
-    node = SimNode(bus=bus, sim=sim, rtf=args.rtf)
-    node.start()
+    node = SimNode(sim=sim, rtf=args.rtf, duration=args.duration)
     log.info("scenario %s: %d robot(s), rtf %g", sim.scenario.name, len(sim.robots), args.rtf)
-    try:
-        await node.run(args.duration)
-    finally:
-        log.info("stopped at t=%.2f s; commands: %s", sim.t, node.stats())
+    await run_spec(bus, node_spec(node, args.robot))
 
 
 def cli(argv: list[str] | None = None) -> int:
     """Parse arguments, check the scenario before opening the bus, run."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    for flag in ("rtf", "dt", "duration", "encoder_rate", "truth_rate", "clock_rate"):
-        value = getattr(args, flag)
-        if value is not None and not (math.isfinite(value) and value > 0):
-            parser.error(
-                f"--{flag.replace('_', '-')} must be a positive finite number, got {value}"
-            )
+    args = build_parser().parse_args(argv)
     try:
-        args.simulation = make_simulation(args)
+        spec = spec_from_args(args)
     except (ScenarioError, ValueError) as exc:
         print(f"sim: {exc}", file=sys.stderr)
         return 2
-    return run_node(COMPONENT, args, main)
+    return serve(spec, args)

@@ -57,17 +57,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from protocol.keys import is_chunk
 from sim.robot import OdometryError, RobotParams
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
-
-_ROBOT_ID = re.compile(r"^[A-Za-z0-9_.\-]+$")  # the same rule as protocol.keys' chunks
 
 Point = tuple[float, float]
 Polygon = tuple[Point, ...]
@@ -427,7 +425,7 @@ class _Parser:
         self.keys(tbl, fld, {"id", "start", "params", "odometry_error", "sensors"},
                   {"id", "start"})
         rid = self.string(tbl["id"], f"{fld}.id")
-        if not _ROBOT_ID.match(rid):
+        if not is_chunk(rid):
             raise self.err(f"{fld}.id", f"robot id {rid!r}: use letters, digits, '_', '-' or "
                            "'.' (it is a key chunk: robot/<id>/...)")
         start = self.point(tbl["start"], f"{fld}.start", 3)

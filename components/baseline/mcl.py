@@ -33,19 +33,15 @@ from typing import Any
 import numpy as np
 
 from components.baseline.edt import distance_transform
+from geometry.angles import wrap_angle
+from geometry.odometry import HeadingRule, diff_drive_step, metres_per_count
 
 __all__ = [
     "MCLConfig",
     "MonteCarloLocalizer",
     "DiffDriveOdometry",
     "config_from_dict",
-    "wrap_angle",
 ]
-
-
-def wrap_angle(a: Any) -> Any:
-    """Wrap angle(s) [rad] to [-pi, pi)."""
-    return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def config_from_dict(cls: type, data: dict[str, Any]) -> Any:
@@ -116,7 +112,8 @@ class MCLConfig:
 
 
 class DiffDriveOdometry:
-    """Dead-reckoned odometry pose from cumulative encoder ticks (odom frame).
+    """Dead-reckoned odometry pose from cumulative encoder ticks (odom frame): the
+    midpoint rule of ``geometry.odometry``, theta wrapped to [-pi, pi).
 
     Args (keyword-only):
         wheel_diameter: [m]. wheel_base: track width [m].
@@ -128,7 +125,8 @@ class DiffDriveOdometry:
         self, *, wheel_diameter: float, wheel_base: float, counts_per_rev: float,
         gear_ratio: float,
     ) -> None:
-        self._m_per_tick = math.pi * wheel_diameter / (counts_per_rev * gear_ratio)
+        self._m_per_tick = metres_per_count(wheel_diameter=wheel_diameter, gear_ratio=gear_ratio,
+                                            counts_per_rev=counts_per_rev)
         self._base = float(wheel_base)
         self._last: tuple[int, int] | None = None
         self.pose = (0.0, 0.0, 0.0)
@@ -141,12 +139,9 @@ class DiffDriveOdometry:
         dl = (left - self._last[0]) * self._m_per_tick
         dr = (right - self._last[1]) * self._m_per_tick
         self._last = (left, right)
-        ds = 0.5 * (dl + dr)
-        dth = (dr - dl) / self._base
-        x, y, th = self.pose
-        mid = th + 0.5 * dth
-        self.pose = (x + ds * math.cos(mid), y + ds * math.sin(mid),
-                     float(wrap_angle(th + dth)))
+        x, y, th, _ = diff_drive_step(*self.pose, dl, dr, wheel_base=self._base,
+                                      rule=HeadingRule.MIDPOINT)
+        self.pose = (x, y, float(wrap_angle(th)))
         return self.pose
 
 

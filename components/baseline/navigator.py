@@ -63,8 +63,10 @@ from typing import Any
 
 import numpy as np
 
+import geometry.grid
 from components.baseline.edt import distance_transform
-from components.baseline.mcl import config_from_dict, wrap_angle
+from components.baseline.mcl import config_from_dict
+from geometry.angles import wrap_angle
 
 __all__ = [
     "MAX_UTILITY",
@@ -381,13 +383,11 @@ class ConventionalPlanner:
     # -- geometry
     def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
         """Cell (ix, iy) containing map point (x, y) [m] (may be outside the grid)."""
-        return (int(math.floor((x - self.origin[0]) / self.resolution)),
-                int(math.floor((y - self.origin[1]) / self.resolution)))
+        return geometry.grid.world_to_cell(x, y, origin=self.origin, resolution=self.resolution)
 
     def cell_to_world(self, ix: int, iy: int) -> tuple[float, float]:
         """Map-frame centre (x, y) [m] of cell (ix, iy)."""
-        return (self.origin[0] + (ix + 0.5) * self.resolution,
-                self.origin[1] + (iy + 0.5) * self.resolution)
+        return geometry.grid.cell_to_world(ix, iy, origin=self.origin, resolution=self.resolution)
 
     def in_grid(self, ix: int, iy: int) -> bool:
         """True if the cell is inside the grid."""

@@ -28,7 +28,6 @@ skipped; it never stops the process.
 from __future__ import annotations
 
 import argparse
-import asyncio
 import dataclasses
 import json
 import logging
@@ -41,9 +40,9 @@ from components.baseline.mcl import MCLConfig
 from components.baseline.navigator import NavigatorConfig, RobotConfig
 from components.grid import OccupancyGrid
 from protocol import keys
-from protocol.bus import Latest
+from protocol.bus import Bus, Fifo, Latest
 from protocol.messages import CmdVel, Encoders, Goal, Plan, Pose, RadicEvent, Scan
-from protocol.node import add_bus_args, run_node
+from protocol.node import Input, NodeSpec, Out, Output, add_bus_args, run_spec, serve
 
 COMPONENT = "baseline"
 NAME = "CARMEN-style baseline"
@@ -178,35 +177,30 @@ def task_points(scenario: Any) -> list[tuple[float, float]] | None:
 
 
 class BaselineNode:
-    """Bus glue: decoded messages in, core calls, messages out (testable on a MemoryBus)."""
+    """The baseline's handlers, free of I/O: decoded messages in, core calls, what to
+    publish out (``on_*`` return ``[(key, message), ...]``)."""
 
     def __init__(
-        self, bus: Any, core: BaselineCore, robot: str, scenario: Any, *, use_task: bool = True
+        self, core: BaselineCore, robot: str, scenario: Any, *, use_task: bool = True
     ) -> None:
-        self.bus = bus
+        """``core`` the navigator; ``robot`` id; the ``scenario`` (places, task);
+        ``use_task`` starts the scenario's own task on the first scan."""
         self.core = core
         self.robot = robot
         self.scenario = scenario
         self.pending_task = task_points(scenario) if use_task else None
         self.bad_goals = 0
-        self.errors = 0
+        self.k_cmd = keys.cmd_vel(robot)
+        self.k_pose = keys.baseline_pose(robot)
+        self.k_events = keys.nav_events(robot)
 
-    def guarded(self, what: str, fn: Any, msg: Any) -> None:
-        """Run one handler; an exception is logged and counted, never fatal to the node."""
-        try:
-            fn(msg)
-        except Exception:  # a bad message must not end the navigator
-            self.errors += 1
-            log.exception(
-                "%s: %s failed on message at t=%.3f (%d errors so far)",
-                NAME,
-                what,
-                getattr(msg, "t", float("nan")),
-                self.errors,
-            )
+    def on_encoders(self, msg: Encoders) -> Out:
+        """Odometry for the localizer."""
+        self.core.on_encoders(msg.t, msg.left, msg.right)
+        return []
 
-    def on_scan(self, msg: Scan) -> None:
-        """One cycle; publishes cmd_vel, the pose estimate and events."""
+    def on_scan(self, msg: Scan) -> Out:
+        """One cycle: cmd_vel, the pose estimate and events."""
         if self.pending_task is not None:
             self.core.set_plan(msg.t, self.pending_task, plan_id=0)
             log.info("%s: scenario task, %d goal(s)", NAME, len(self.pending_task))
@@ -214,25 +208,19 @@ class BaselineNode:
         out = self.core.on_scan(
             msg.t, msg.angle_min, msg.angle_increment, msg.range_max, msg.ranges
         )
-        self.bus.publish(keys.cmd_vel(self.robot), CmdVel(t=msg.t, v=out.v, w=out.w))
         x, y, th = out.pose
-        self.bus.publish(
-            keys.baseline_pose(self.robot), Pose(t=msg.t, x=x, y=y, theta=th, frame="map")
-        )
+        outs: Out = [
+            (self.k_cmd, CmdVel(t=msg.t, v=out.v, w=out.w)),
+            (self.k_pose, Pose(t=msg.t, x=x, y=y, theta=th, frame="map")),
+        ]
         for ev in out.events:
-            self.bus.publish(
-                keys.nav_events(self.robot),
-                RadicEvent(
-                    t=ev.t,
-                    plan_id=out.plan_id,
-                    kind=ev.kind.value,
-                    index=ev.index,
-                    reason=ev.reason,
-                ),
-            )
+            outs.append((self.k_events, RadicEvent(
+                t=ev.t, plan_id=out.plan_id, kind=ev.kind.value, index=ev.index,
+                reason=ev.reason)))
             log.info("%s: %s %s", NAME, ev.kind.value, "" if ev.index is None else ev.index)
+        return outs
 
-    def on_plan(self, msg: Plan) -> None:
+    def on_plan(self, msg: Plan) -> Out:
         """A plan's points become successive goals; an empty or zero-speed plan is rejected."""
         reason = ""
         if not msg.points:
@@ -242,16 +230,14 @@ class BaselineNode:
         if reason:
             self.bad_goals += 1
             log.warning("%s: plan %d rejected: %s", NAME, msg.plan_id, reason)
-            self.bus.publish(
-                keys.nav_events(self.robot),
-                RadicEvent(t=msg.t, plan_id=msg.plan_id, kind="rejected", reason=reason),
-            )
-            return
+            return [(self.k_events,
+                     RadicEvent(t=msg.t, plan_id=msg.plan_id, kind="rejected", reason=reason))]
         self.pending_task = None
         self.core.set_plan(msg.t, msg.points, plan_id=msg.plan_id, speed=msg.speed)
         log.info("%s: plan %d, %d point(s)", NAME, msg.plan_id, len(msg.points))
+        return []
 
-    def on_goal(self, msg: Goal) -> None:
+    def on_goal(self, msg: Goal) -> Out:
         """One goal: a named place of the scenario, or x, y."""
         if msg.place is not None:
             places = self.scenario.world.places
@@ -263,12 +249,51 @@ class BaselineNode:
                     msg.place,
                     ", ".join(sorted(places)) or "none",
                 )
-                return
+                return []
             point = tuple(places[msg.place])
         else:
             point = (float(msg.x), float(msg.y))
         self.pending_task = None
         self.core.set_plan(msg.t, [point], plan_id=self.core.plan_id + 1)
+        return []
+
+    def stop(self, t: float) -> Out:
+        """The safe output: a stop at sim time t [s]."""
+        return [(self.k_cmd, CmdVel(t=t, v=0.0, w=0.0))]
+
+
+def node_spec(node: BaselineNode) -> NodeSpec:
+    """The baseline as data: encoders and scans (sampled), plans and goals (lossless) in;
+    cmd_vel, its pose estimate and its events out; a stop as its safe output."""
+    r = node.robot
+    core = node.core
+
+    async def start(bus: Bus) -> Out:
+        log.info(
+            "%s up: robot %s, scenario %s, map %dx%d cells at %.3f m",
+            NAME, r, node.scenario.name, core.planner.nx, core.planner.ny,
+            core.planner.resolution,
+        )
+        return []
+
+    return NodeSpec(
+        name=COMPONENT,
+        robot=r,
+        inputs=[
+            # Encoders are cumulative ticks, so the newest reading carries all the odometry.
+            Input(keys.encoders(r), Encoders, node.on_encoders, Latest()),
+            Input(keys.scan(r), Scan, node.on_scan, Latest()),
+            Input(keys.plan(r), Plan, node.on_plan, Fifo()),
+            Input(keys.goal(r), Goal, node.on_goal, Fifo()),
+        ],
+        outputs=[
+            Output(node.k_cmd, CmdVel),
+            Output(node.k_pose, Pose),
+            Output(node.k_events, RadicEvent),
+        ],
+        safe=node.stop,
+        start=start,
+    )
 
 
 def prepare(args: argparse.Namespace) -> tuple[Any, BaselineCore]:
@@ -291,53 +316,26 @@ def prepare(args: argparse.Namespace) -> tuple[Any, BaselineCore]:
     return scenario, build_core(scenario, args.robot, args)
 
 
-async def main(bus: Any, args: argparse.Namespace) -> None:
-    """Subscribe, declare ready, and run one cycle per laser scan."""
+def spec_from_args(args: argparse.Namespace) -> NodeSpec:
+    """The node spec the command line describes; ValueError (ScenarioError, KeyError) names
+    a bad flag or field."""
     prepared = getattr(args, "prepared", None)
     scenario, core = prepared if prepared is not None else prepare(args)
-    node = BaselineNode(bus=bus, core=core, robot=args.robot, scenario=scenario, use_task=args.task)
-    enc = bus.subscribe(keys.encoders(args.robot), Encoders, Latest())
-    scans = bus.subscribe(keys.scan(args.robot), Scan, Latest())
-    plans = bus.subscribe(keys.plan(args.robot), Plan, Latest())
-    goals = bus.subscribe(keys.goal(args.robot), Goal, Latest())
+    return node_spec(BaselineNode(core=core, robot=args.robot, scenario=scenario,
+                                  use_task=args.task))
 
-    async def pump_encoders() -> None:
-        async for m in enc:
-            node.guarded("encoders", lambda e: core.on_encoders(e.t, e.left, e.right), m)
 
-    async def pump_plans() -> None:
-        async for m in plans:
-            node.guarded("plan", node.on_plan, m)
-
-    async def pump_goals() -> None:
-        async for m in goals:
-            node.guarded("goal", node.on_goal, m)
-
-    tasks = [asyncio.create_task(f()) for f in (pump_encoders, pump_plans, pump_goals)]
-    bus.ready()
-    log.info(
-        "%s up: robot %s, scenario %s, map %dx%d cells at %.3f m",
-        NAME,
-        args.robot,
-        scenario.name,
-        core.planner.nx,
-        core.planner.ny,
-        core.planner.resolution,
+async def main(bus: Bus, args: argparse.Namespace) -> None:
+    """Run the baseline on ``bus`` until cancelled: one cycle per laser scan."""
+    prepared = getattr(args, "prepared", None)
+    scenario, core = prepared if prepared is not None else prepare(args)
+    await run_spec(
+        bus, node_spec(BaselineNode(core=core, robot=args.robot, scenario=scenario,
+                                    use_task=args.task))
     )
-    try:
-        async for m in scans:
-            # Take the latest encoder reading first, so odometry is as fresh as the scan.
-            latest = enc.get_nowait()
-            if latest is not None:
-                node.guarded("encoders", lambda e: core.on_encoders(e.t, e.left, e.right), latest)
-            node.guarded("scan", node.on_scan, m)
-            await asyncio.sleep(0)
-    finally:
-        for t in tasks:
-            t.cancel()
 
 
-def make_parser() -> argparse.ArgumentParser:
+def build_parser() -> argparse.ArgumentParser:
     """The command line of the CARMEN-style baseline node."""
     p = argparse.ArgumentParser(
         prog="python -m components.baseline",
@@ -397,7 +395,7 @@ def make_parser() -> argparse.ArgumentParser:
 
 def cli(argv: list[str] | None = None) -> int:
     """Entry point: parse, then run the node (or print the config)."""
-    args = make_parser().parse_args(argv)
+    args = build_parser().parse_args(argv)
     if args.print_config:
         try:
             cfgs = build_configs(args.param)
@@ -409,8 +407,8 @@ def cli(argv: list[str] | None = None) -> int:
     from sim.scenario import ScenarioError
 
     try:
-        args.prepared = prepare(args)
+        spec = spec_from_args(args)
     except (ScenarioError, ValueError, KeyError) as exc:
         print(f"{NAME}: error: {exc}", file=sys.stderr)
         return 2
-    return run_node(COMPONENT, args, main)
+    return serve(spec, args)

@@ -44,9 +44,9 @@ from typing import Any
 
 from components.planner.core import GridPlanner, PlanError, PlannerConfig, PlannerConfigError
 from protocol import keys
-from protocol.bus import Fifo, Latest
-from protocol.messages import Clock, Goal, Message, Plan, PlannerEvent, Pose, RadicEvent
-from protocol.node import add_bus_args, run_node
+from protocol.bus import Bus, Fifo, Latest
+from protocol.messages import Clock, Goal, Plan, PlannerEvent, Pose, RadicEvent
+from protocol.node import Input, NodeSpec, Out, Output, add_bus_args, run_node, run_spec, serve
 
 log = logging.getLogger("components.planner")
 
@@ -55,7 +55,6 @@ COMPONENT = "planner"
 
 REPLAN_KINDS = ("skipped", "done")
 
-Out = list[tuple[str, Message]]
 Point = tuple[float, float]
 
 
@@ -426,86 +425,87 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
-_FIXED: Any = object()
-"""Inbox marker: time to send the fixed plan."""
+def node_spec(
+    node: PlannerNode, *, pose_timeout: float = 1.0, fixed_wait: float = 10.0
+) -> NodeSpec:
+    """The planner as data: goals (and RADIC's events, to replan) in, plans and its events
+    out. Its handlers await the pose query, so they run on the loop, one at a time.
+    ``pose_timeout`` [s] bounds the pose query; in fixed-points mode the plan goes out once
+    RADIC is alive, or after ``fixed_wait`` [s]."""
+    robot = node.robot
 
-
-async def main(bus: Any, args: argparse.Namespace, node: PlannerNode | None = None) -> None:
-    """Run the planner on ``bus`` until cancelled."""
-    if node is None:
-        kwargs = getattr(args, "node_kwargs", None) or configure(args)
-        node = PlannerNode(**kwargs)
-    robot = args.robot
-    inbox: asyncio.Queue[Any] = asyncio.Queue()
-    subs = [bus.subscribe(keys.goal(robot), Goal, Fifo())]
-    if node.cfg.replan_on:
-        subs.append(bus.subscribe(keys.radic_events(robot), RadicEvent, Fifo()))
-    bus.ready()
-    grid = node.planner.grid
-    log.info(
-        "ready: robot %s, map %dx%d cells of %.2f m (inflated %.2f m, %.0f%% blocked), "
-        "places: %s%s",
-        robot,
-        grid.nx,
-        grid.ny,
-        grid.resolution,
-        grid.inflation,
-        100 * grid.occupied_fraction(),
-        ", ".join(sorted(node.planner.places)) or "none",
-        ", fixed-points mode" if node.fixed is not None else "",
-    )
-
-    async def pump(sub: Any) -> None:
-        async for msg in sub:
-            await inbox.put(msg)
-
-    async def ask_pose() -> Pose | None:
+    async def ask_pose(bus: Bus) -> Pose | None:
         try:
-            return await bus.request(keys.pose(robot), Pose, timeout=args.pose_timeout)
+            return await bus.request(keys.pose(robot), Pose, timeout=pose_timeout)
         except Exception:  # a transport problem is the same as no answer
             log.exception("pose query failed")
             return None
 
-    async def send_fixed_when_radic_is_up() -> None:
-        try:
-            await bus.wait_alive([("radic", robot)], timeout=args.fixed_wait)
-        except TimeoutError:
-            log.info("RADIC not alive after %.1f s; sending the fixed plan anyway", args.fixed_wait)
-        await inbox.put(_FIXED)
+    async def on_goal(goal: Goal, bus: Bus) -> Out:
+        return node.on_goal(goal, await ask_pose(bus))
 
-    tasks = [asyncio.ensure_future(pump(s)) for s in subs]
-    if node.fixed is not None:
-        tasks.append(asyncio.ensure_future(send_fixed_when_radic_is_up()))
-    try:
-        while True:
-            msg = await inbox.get()
-            try:
-                if msg is _FIXED:
-                    outs = node._fixed_out(await _sim_time(bus))
-                elif isinstance(msg, Goal):
-                    outs = node.on_goal(msg, await ask_pose())
-                elif node.wants_replan(msg):
-                    outs = node.on_event(msg, await ask_pose())
-                else:
-                    outs = []
-            except Exception:  # one bad goal must never stop the planner
-                node.errors += 1
-                log.exception("error handling %r (%d so far)", msg, node.errors)
-                continue
-            for key, m in outs:
-                bus.publish(key, m)
-    finally:
-        for t in tasks:
-            t.cancel()
+    async def on_event(event: RadicEvent, bus: Bus) -> Out:
+        if not node.wants_replan(event):
+            return []
+        return node.on_event(event, await ask_pose(bus))
+
+    async def start(bus: Bus) -> Out:
+        grid = node.planner.grid
         log.info(
-            "stopping: %d plans, %d failed goals; inputs %s",
-            node.plan_id,
-            node.failures,
-            bus.stats(),
+            "ready: robot %s, map %dx%d cells of %.2f m (inflated %.2f m, %.0f%% blocked), "
+            "places: %s%s",
+            robot,
+            grid.nx,
+            grid.ny,
+            grid.resolution,
+            grid.inflation,
+            100 * grid.occupied_fraction(),
+            ", ".join(sorted(node.planner.places)) or "none",
+            ", fixed-points mode" if node.fixed is not None else "",
         )
+        if node.fixed is None:
+            return []
+        try:
+            await bus.wait_alive([("radic", robot)], timeout=fixed_wait)
+        except TimeoutError:
+            log.info("RADIC not alive after %.1f s; sending the fixed plan anyway", fixed_wait)
+        return node._fixed_out(await _sim_time(bus))
+
+    inputs: list[Input[Any]] = [Input(keys.goal(robot), Goal, on_goal, Fifo(), on_loop=True)]
+    if node.cfg.replan_on:
+        inputs.append(
+            Input(keys.radic_events(robot), RadicEvent, on_event, Fifo(), on_loop=True)
+        )
+    return NodeSpec(
+        name=COMPONENT,
+        robot=robot,
+        inputs=inputs,
+        outputs=[Output(node.k_plan, Plan), Output(node.k_events, PlannerEvent)],
+        queries=[keys.pose(robot)],
+        start=start,
+        stop=lambda: log.info("stopping: %d plans, %d failed goals", node.plan_id, node.failures),
+    )
 
 
-async def _sim_time(bus: Any, timeout: float = 1.0) -> float:
+def spec_from_args(args: argparse.Namespace) -> NodeSpec:
+    """The node spec the command line describes; ValueError names a bad flag or field."""
+    kwargs = getattr(args, "node_kwargs", None) or configure(args)
+    return node_spec(
+        PlannerNode(**kwargs), pose_timeout=args.pose_timeout, fixed_wait=args.fixed_wait
+    )
+
+
+async def main(bus: Bus, args: argparse.Namespace, node: PlannerNode | None = None) -> None:
+    """Run the planner on ``bus`` until cancelled."""
+    if node is None:
+        kwargs = getattr(args, "node_kwargs", None) or configure(args)
+        node = PlannerNode(**kwargs)
+    await run_spec(
+        bus, node_spec(node, pose_timeout=args.pose_timeout, fixed_wait=args.fixed_wait)
+    )
+
+
+async def _sim_time(bus: Bus, timeout: float = 1.0) -> float:
     """Sim time from one ``sim/clock`` sample (0.0 if none within ``timeout`` s)."""
     sub = bus.subscribe(keys.clock(), Clock, Latest())
     try:
@@ -564,7 +564,7 @@ def parse_target(target: Sequence[str]) -> tuple[str | None, float | None, float
     raise ValueError(f"goto: expected a place or two finite numbers x y, got {target}")
 
 
-async def goto_main(bus: Any, args: argparse.Namespace) -> None:
+async def goto_main(bus: Bus, args: argparse.Namespace) -> None:
     """Publish one goal; wait for the planner's event; set ``args.exit_code``."""
     robot = args.robot
     args.exit_code = 1
@@ -611,11 +611,11 @@ def cli(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        args.node_kwargs = configure(args)
+        spec = spec_from_args(args)
     except ValueError as exc:  # ScenarioError included: names the file and the field
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
-    return run_node(COMPONENT, args, main)
+    return serve(spec, args)
 
 
 if __name__ == "__main__":

@@ -20,7 +20,6 @@ with its default, as a starting point for ``--config``.
 from __future__ import annotations
 
 import argparse
-import asyncio
 import dataclasses
 import logging
 import sys
@@ -37,16 +36,15 @@ from components.reactive.schemas import (
     ReactiveLayer,
 )
 from protocol import keys
-from protocol.bus import Latest
-from protocol.messages import CmdVel, Message, Scan, Sonar
-from protocol.node import add_bus_args, run_node
+from protocol.bus import Bus, Latest
+from protocol.messages import CmdVel, Scan, Sonar
+from protocol.node import Input, NodeSpec, Out, Output, add_bus_args, run_spec, serve
 
 log = logging.getLogger("components.reactive")
 
 COMPONENT = "reactive"
 """Liveliness name of this process (``@alive/reactive/<id>``)."""
 
-Out = list[tuple[str, Message]]
 
 
 class ReactiveNode:
@@ -67,6 +65,10 @@ class ReactiveNode:
         v, w = self.layer.step(msg)
         self.commands += 1
         return [(self.k_cmd, CmdVel(t=msg.t, v=v, w=w))]
+
+    def stop(self, t: float) -> Out:
+        """The safe output: a stop at sim time t [s]."""
+        return [(self.k_cmd, CmdVel(t=t, v=0.0, w=0.0))]
 
 
 def _flag(name: str) -> str:
@@ -156,43 +158,47 @@ def configure(args: argparse.Namespace) -> ReactiveConfig:
         raise ValueError(f"{source}: {exc}") from None
 
 
-async def main(bus: Any, args: argparse.Namespace, node: ReactiveNode | None = None) -> None:
+def node_spec(node: ReactiveNode) -> NodeSpec:
+    """The reactive layer as data: its sensors in, its motor command out, a stop as safe."""
+    cfg = node.layer.config
+    r = node.robot
+    inputs: list[Input[Any]] = []
+    if cfg.use_sonar:
+        inputs.append(Input(keys.sonar(r), Sonar, node.on_reading, Latest()))
+    if cfg.use_laser:
+        inputs.append(Input(keys.scan(r), Scan, node.on_reading, Latest()))
+
+    async def start(bus: Bus) -> Out:
+        log.info(
+            "ready: robot %s, sensors %s, publishing on %s, %s",
+            r,
+            "+".join(n for n, on in (("sonar", cfg.use_sonar), ("laser", cfg.use_laser)) if on),
+            bus.remap(node.k_cmd),
+            cfg.to_dict(),
+        )
+        return []
+
+    return NodeSpec(
+        name=COMPONENT,
+        robot=r,
+        inputs=inputs,
+        outputs=[Output(node.k_cmd, CmdVel)],
+        safe=node.stop,
+        start=start,
+        stop=lambda: log.info("stopping after %d commands", node.commands),
+    )
+
+
+def spec_from_args(args: argparse.Namespace) -> NodeSpec:
+    """The node spec the command line describes; ValueError names a bad flag or field."""
+    return node_spec(ReactiveNode(robot=args.robot, config=configure(args), seed=args.seed))
+
+
+async def main(bus: Bus, args: argparse.Namespace, node: ReactiveNode | None = None) -> None:
     """Run the reactive layer on ``bus`` until cancelled."""
     if node is None:
         node = ReactiveNode(robot=args.robot, config=configure(args), seed=args.seed)
-    cfg = node.layer.config
-    subs = []
-    if cfg.use_sonar:
-        subs.append(bus.subscribe(keys.sonar(args.robot), Sonar, Latest()))
-    if cfg.use_laser:
-        subs.append(bus.subscribe(keys.scan(args.robot), Scan, Latest()))
-    bus.ready()
-    log.info(
-        "ready: robot %s, sensors %s, publishing on %s, %s",
-        args.robot,
-        "+".join(n for n, on in (("sonar", cfg.use_sonar), ("laser", cfg.use_laser)) if on),
-        bus.remap(node.k_cmd),
-        cfg.to_dict(),
-    )
-
-    async def pump(sub: Any) -> None:
-        async for msg in sub:
-            try:
-                outs = node.on_reading(msg)
-            except Exception:  # a bug on one reading must not stop the layer
-                node.errors += 1
-                log.exception("error handling a reading on %s (%d so far)", sub.key, node.errors)
-                continue
-            for key, m in outs:
-                bus.publish(key, m)
-
-    tasks = [asyncio.ensure_future(pump(s)) for s in subs]
-    try:
-        await asyncio.gather(*tasks)
-    finally:
-        for t in tasks:
-            t.cancel()
-        log.info("stopping after %d commands; inputs %s", node.commands, bus.stats())
+    await run_spec(bus, node_spec(node))
 
 
 def cli(argv: list[str] | None = None) -> int:
@@ -203,11 +209,11 @@ def cli(argv: list[str] | None = None) -> int:
         print(f"{parser.prog}: error: --seed must be >= 0, got {args.seed}", file=sys.stderr)
         return 2
     try:
-        configure(args)
+        spec = spec_from_args(args)
     except ValueError as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
-    return run_node(COMPONENT, args, main)
+    return serve(spec, args)
 
 
 if __name__ == "__main__":

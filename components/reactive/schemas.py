@@ -103,6 +103,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from geometry.free_space import arc_free_distance, forward_free_distance
+
 __all__ = [
     "AVOID_INFINITE",
     "PARAM_HELP",
@@ -112,8 +114,6 @@ __all__ = [
     "ScanLike",
     "SonarLike",
     "avoid_obstacle",
-    "arc_free_distance",
-    "forward_free_distance",
     "move_ahead",
     "scan_points",
     "sector_obstacles",
@@ -384,54 +384,6 @@ class Wander:
         self._left -= 1
         rel = self.heading - yaw
         return np.array([self.gain * math.cos(rel), self.gain * math.sin(rel)])
-
-
-def forward_free_distance(points: np.ndarray, *, half_width: float) -> float:
-    """Distance [m] the robot's disc of radius ``half_width`` can drive straight ahead.
-
-    A point (x, y) with ``|y| < half_width`` ahead of the robot is touched once the centre
-    has advanced ``x - sqrt(half_width**2 - y**2)``. Returns ``inf`` if nothing is ahead;
-    0 if a point is already inside the disc.
-    """
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    if pts.shape[0] == 0:
-        return math.inf
-    x, y = pts[:, 0], pts[:, 1]
-    sel = (np.abs(y) < half_width) & (x > -half_width)
-    if not np.any(sel):
-        return math.inf
-    free = x[sel] - np.sqrt(half_width * half_width - y[sel] ** 2)
-    return float(max(0.0, free.min()))
-
-
-def arc_free_distance(
-    points: np.ndarray, *, half_width: float, curvature: float, horizon: float,
-    step: float = 0.02,
-) -> float:
-    """Distance [m] the disc of radius ``half_width`` can travel on an arc, up to ``horizon``.
-
-    The arc starts at the robot heading straight ahead and has ``curvature`` [1/m]
-    (w / v; positive turns left). The path is sampled every ``step`` [m]; returns
-    ``horizon`` if nothing is touched within it.
-    """
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    if pts.shape[0] == 0:
-        return horizon
-    s = np.arange(step, horizon + step / 2, step)
-    if abs(curvature) < 1e-6:
-        cx, cy = s, np.zeros_like(s)
-    else:
-        cx = np.sin(curvature * s) / curvature
-        cy = (1.0 - np.cos(curvature * s)) / curvature
-    # Only points that could be reached within the horizon matter.
-    near = pts[np.hypot(pts[:, 0], pts[:, 1]) <= horizon + 2 * half_width]
-    if near.shape[0] == 0:
-        return horizon
-    d2 = (near[None, :, 0] - cx[:, None]) ** 2 + (near[None, :, 1] - cy[:, None]) ** 2
-    hit = np.flatnonzero((d2 < half_width * half_width).any(axis=1))
-    if hit.size == 0:
-        return horizon
-    return float(s[hit[0]] - step)
 
 
 def vector_to_command(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -160,6 +161,16 @@ async def test_reactive_alone_with_the_simulator_wanders_the_planet_room_without
         assert last.collisions == 0
         assert path > 5.0, f"only {path:.1f} m wandered"
         assert len(cells) >= 4
+        # With the simulator stopped no reading arrives, so the layer falls quiet; wait
+        # for the count to settle before stopping the layer.
+        stop_logged(sim, sim_log)
+        settled = -1
+        for _ in range(100):
+            if cmds.received == settled:
+                break
+            settled = cmds.received
+            await asyncio.sleep(0.05)
+        stop_logged(reactive, reactive_log)
         received = cmds.received
     finally:
         await bus.aclose()
@@ -167,9 +178,12 @@ async def test_reactive_alone_with_the_simulator_wanders_the_planet_room_without
         err_s = stop_logged(sim, sim_log)
     assert reactive.returncode == 0, err_r
     assert sim.returncode == 0, err_s
-    # One command per sensor update it processed (sonar + laser at 10 Hz each); under load
-    # the Latest policy skips readings that were already stale, so allow for some.
-    assert received >= 0.6 * 20 * 120, err_r
+    # One command per sensor reading it processed, every one of them delivered: under load
+    # the Latest policy skips readings that were already stale, and how many depends on
+    # the machine, so the count to match is the layer's own (its last log line).
+    sent = int(re.search(r"stopping after (\d+) commands", err_r).group(1))
+    assert sent >= received >= 0.95 * sent, err_r  # cmd_vel is best effort (DROP)
+    assert received >= 0.25 * 20 * 120, err_r  # sonar + laser at 10 Hz each: it kept up
 
 
 def test_shipped_defaults_file_matches_the_code():

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from protocol import keys
 from tests.conftest import ROOT, free_port, stop_process
 
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
@@ -324,3 +325,34 @@ def test_every_key_a_mode_reads_has_a_writer_and_the_base_has_one_driver() -> No
             "baseline": "baseline",
         }[mode]
         assert drivers == [expected]
+
+
+@pytest.mark.parametrize("mode", ["hybrid", "radic-only", "reactive", "baseline"])
+def test_each_components_spec_reads_and_writes_what_its_launch_description_says(mode) -> None:
+    """The process graph is data on both sides: every built-in component's node spec, built
+    from the very command line the mode launches it with, declares exactly the robot keys
+    its launch description lists (before remaps, which the bus applies)."""
+    import importlib
+    import sys
+
+    import run_all
+    from sim.scenario import load_scenario
+
+    scenario = run_all.DEFAULT_SCENARIO[mode]
+    ctx = run_all.Context(
+        python=sys.executable, connect="tcp/127.0.0.1:1", robot="r1", scenario=scenario,
+        sets=(), rtf=1.0, fixed=bool(load_scenario(scenario).task.points),
+    )
+    for comp in run_all.mode_components(mode):
+        argv = run_all.resolve_command(comp, ctx)
+        assert argv[1] == "-m", argv
+        module = importlib.import_module(f"{argv[2]}.node")
+        args = module.build_parser().parse_args(argv[3:])
+        spec = module.spec_from_args(args)
+        assert spec.name == comp.name
+
+        def leaves(found: set[str]) -> set[str]:
+            return {split[1] for k in found if (split := keys.robot_leaf(k)) is not None}
+
+        assert leaves(spec.reads()) == set(comp.reads), (mode, comp.name)
+        assert leaves(spec.writes()) == set(comp.writes), (mode, comp.name)

@@ -44,6 +44,7 @@ SAMPLES: list[m.Message] = [
     ),
     m.Compass(t=10.0, theta=1.0),
     m.FieldStrength(t=11.0, strength=0.7, distance=0.4),
+    m.Fault(t=12.0, component="radic", input="robot/r1/plan", failures=3, reason="boom"),
 ]
 
 

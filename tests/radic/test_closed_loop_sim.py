@@ -32,7 +32,9 @@ def rms_cross_track(traj, poly):
     return math.sqrt(sum(x * x for x in e) / len(e))
 
 
-def run(name, overrides=None, points=None, **cfg):
+def run(name, overrides=None, points=None, visited=None, **cfg):
+    """One closed-loop run; ``visited``, a list, receives the kinds of the goals that
+    left M by a condition, in order."""
     sc = load_scenario(name, overrides or {})
     sim = Simulation(scenario=sc)
     spec, task = sc.robots[0], sc.task
@@ -67,6 +69,8 @@ def run(name, overrides=None, points=None, **cfg):
                                                              msg.range_max))
                 v, w, ev = nav.on_reactive(t=o.t, v=rv, w=rw)
                 events += ev
+                if visited is not None:
+                    visited += [r.goal.value.kind for r in nav.core.removed if r.condition]
                 if not any(e.kind == "done" for e in ev):  # after done: pass-through
                     max_v = max(max_v, v)
                 sim.command(spec.id, v, w)
@@ -84,15 +88,33 @@ def test_square_all_points_in_order_without_contact(speed):
     assert math.hypot(*traj[-1]) < 0.15 + 0.05  # ended at the closing point (0, 0)
 
 
-@pytest.mark.parametrize("odometry_error", ["false", "true"])
-def test_floating_points_reduce_triangle_cross_track_error(odometry_error):
-    sets = {"odometry_error": odometry_error, "seed": "2"}
-    without = run("triangle", {**sets, "floating_points": "false"})
-    with_fp = run("triangle", {**sets, "floating_points": "true"})
-    for events, *_ in (without, with_fp):
+def test_floating_points_and_segment_pursuit_each_reduce_triangle_cross_track_error():
+    # With floating points on, each goal by default also pulls along its leg (the
+    # carrot, NavConfig.floating_lookahead); the two effects are measured apart. The
+    # carrot alone: floating points on (which enables the carrot) with c so large that
+    # no leg is longer than 2·f(s), so none is placed. No odometry error: the deviation
+    # is RADIC's own, not dead-reckoning drift (the same for every seed).
+    sets = {"odometry_error": "false", "seed": "2"}
+    cells = {
+        "plain": ({"floating_points": "false"}, {}),
+        "floating": ({"floating_points": "true"}, {"floating_lookahead": 0.0}),
+        "carrot": ({"floating_points": "true"}, {"floating_c": 100.0}),
+        "both": ({"floating_points": "true"}, {}),
+    }
+    rms, kinds = {}, {}
+    for cell, (overrides, cfg) in cells.items():
+        kinds[cell] = []
+        events, _, contacts, _, rms[cell], _ = run("triangle", {**sets, **overrides},
+                                                   visited=kinds[cell], **cfg)
         assert [e.index for e in events if e.kind == "reached"] == [0, 1, 2]
-    # measured: 0.085 -> 0.043 m without odometry error, 0.096 -> 0.057 m with
-    assert with_fp[4] < 0.8 * without[4]
+        assert contacts == 0
+    fp_kinds = ["plan", "outgoing", "incoming", "plan", "outgoing", "incoming", "plan"]
+    assert kinds["plain"] == kinds["carrot"] == ["plan"] * 3
+    assert kinds["floating"] == kinds["both"] == ["outgoing", "incoming", *fp_kinds]
+    # measured RMS [m]: plain 0.085, floating 0.064, carrot 0.046, both 0.043
+    assert rms["floating"] < 0.85 * rms["plain"]  # floating points without the carrot
+    assert rms["carrot"] < 0.7 * rms["plain"]  # the carrot without floating points
+    assert rms["both"] < 0.8 * rms["floating"]  # the carrot on top of floating points
 
 
 def test_tangent_box_passed():

@@ -51,9 +51,9 @@ class Unicycle:
         return int(self.sl / self.g.c_m_left), int(self.sr / self.g.c_m_right)
 
 
-def drive(nav, robot, *, t_max, dt=0.1, v_r=0.3, w_r=lambda t: 0.0, on_step=None):
-    events, t, max_v = [], 0.0, 0.0
-    nav.on_encoders(0.0, *robot.ticks())
+def drive(nav, robot, *, t_max, dt=0.1, v_r=0.3, w_r=lambda t: 0.0, on_step=None, t0=0.0):
+    events, t, max_v = [], t0, 0.0
+    nav.on_encoders(t0, *robot.ticks())
     while t < t_max:
         v, w, ev = nav.on_reactive(t=t, v=v_r, w=w_r(t))
         events += ev
@@ -178,15 +178,62 @@ def test_closed_loop_square_reached_in_order(speed):
                             "skipped": 0}
 
 
+def cross_track(p, poly):
+    """Distance [m] from point p to the polyline ``poly``."""
+    def seg(a, b):
+        dx, dy = b[0] - a[0], b[1] - a[1]
+        n = dx * dx + dy * dy
+        u = 0.0 if n == 0 else max(0.0, min(1.0, ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / n))
+        return math.hypot(p[0] - a[0] - u * dx, p[1] - a[1] - u * dy)
+
+    return min(seg(poly[i], poly[i + 1]) for i in range(len(poly) - 1))
+
+
 def test_closed_loop_triangle_with_floating_points():
     tri = [(0.0, 0.0), (3.0, 0.75), (0.0, 0.75), (0.0, 0.0)]
+    runs = {}
     for floating in (False, True):
-        nav = NavigationRadic(config=NavConfig(floating_points=floating), geometry=GEOM,
-                              start_pose=(0, 0, 0))
+        cfg = NavConfig(floating_points=floating)
+        nav = NavigationRadic(config=cfg, geometry=GEOM, start_pose=(0, 0, 0))
         robot = Unicycle(GEOM)
         nav.submit_plan(t=0.0, plan_id=1, points=tri, speed=0.2)
-        events, _, _ = drive(nav, robot, t_max=120.0)
+        removed, path = [], []
+
+        def on_step(t, v, w, nav=nav, robot=robot, removed=removed, path=path):
+            removed.extend(nav.core.removed)
+            path.append((robot.x, robot.y))
+
+        events, _, _ = drive(nav, robot, t_max=120.0, on_step=on_step)
+        removed.extend(nav.core.removed)  # the update that reported "done"
         assert [e.index for e in events if e.kind == "reached"] == [0, 1, 2, 3]
+        runs[floating] = removed, path, cfg
+    # without floating points M holds the plan points only; with them, the §4.3.3
+    # sequence (P_1, O_1, I_2, P_2, O_2, ..., I_n, P_n) (P_1 = the start: no I_1), each
+    # goal pursued in turn and removed by its own within(): eps for plan points, the
+    # looser eps' for floating points
+    plain, fp = runs[False][0], runs[True][0]
+    assert [(r.goal.value.kind, r.goal.value.index) for r in plain] == [
+        ("plan", i) for i in range(4)]
+    assert [(r.goal.value.kind, r.goal.value.index) for r in fp] == [
+        ("plan", 0), ("outgoing", 0), ("incoming", 1), ("plan", 1), ("outgoing", 1),
+        ("incoming", 2), ("plan", 2), ("outgoing", 2), ("incoming", 3), ("plan", 3)]
+    cfg = runs[True][2]
+    for r in fp:
+        assert r.reason == "within"
+        eps = cfg.epsilon if r.goal.value.kind == "plan" else cfg.floating_epsilon
+        assert r.condition.eps == eps
+    # floating points lie on the legs, f(s) = 0.35 m from the corners
+    f = cfg.floating_c + 0.2
+    for r in fp:
+        p = r.goal.value
+        assert cross_track((p.ox, p.oy), tri) == pytest.approx(0.0, abs=1e-9)
+        if p.kind != "plan":
+            assert math.dist((p.ox, p.oy), tri[p.index]) == pytest.approx(f)
+    # with floating points (as configured: each pulls along its leg, floating_lookahead)
+    # the path keeps closer to the legs; measured RMS 0.055 -> 0.035 m
+    rms = {k: math.sqrt(np.mean([cross_track(p, tri) ** 2 for p in v[1]]))
+           for k, v in runs.items()}
+    assert rms[True] < 0.8 * rms[False]
 
 
 def test_start_pose_is_respected_in_closed_loop():
@@ -251,13 +298,49 @@ def test_avoid_past_repulsors_decay_and_are_removed():
     assert [rm.reason for rm in r.removed] == ["decayed"]
 
 
-def test_repulsors_never_block_plan_points():
-    cfg = NavConfig(avoid_past=True)
-    ad = NavigationAdapter(config=cfg, start_pose=(0, 0, 0))
-    ad.pursuing = True
-    goals = ad.convert_goal(NavPlan(1, ((1, 0),), 0.2), OrderedBlocking(),
-                            NavState(0, 0, 0, 0))
-    assert [g.ordered for g in goals] == [True, False]
+@pytest.mark.parametrize("append", [False, True])
+def test_repulsors_never_block_plan_points(append):
+    # The real core and strategy (relate + update) in closed loop with avoid-past on:
+    # repulsors are laid along the way and stay in M while plan points are pursued, and
+    # a second plan is related while they are there.
+    cfg = NavConfig(avoid_past=True, append_plans=append)
+    nav = NavigationRadic(config=cfg, geometry=GEOM, start_pose=(0, 0, 0))
+    robot = Unicycle(GEOM)
+    superseded = []
+    before = [0]  # plan points of earlier plans counted in status()["reached"]
+
+    def check(t, v, w):
+        memory = nav.core.memory
+        superseded.extend(r.goal.value.kind for r in nav.core.removed
+                          if r.condition is None)
+        for g in memory:
+            if g.value.kind == "repulsor":
+                assert g.active and not g.ordered
+            else:
+                assert not any(b.value.kind == "repulsor" for b in memory.blocking_goals(g))
+        # exactly one plan point is pursued: the next one not yet reached
+        plan_active = [g for g in memory.active() if g.value.kind != "repulsor"]
+        if nav.status()["remaining"]:
+            assert len(plan_active) == 1
+            p = plan_active[0].value
+            assert (p.plan_id, p.index) == (nav.plan_id, nav.status()["reached"] - before[0])
+
+    nav.submit_plan(t=0.0, plan_id=1, points=[(1.5, 0.0), (1.5, 1.5), (0.0, 1.5)], speed=0.2)
+    events, t, _ = drive(nav, robot, t_max=120.0, on_step=check)
+    assert [(e.kind, e.index) for e in events] == [
+        ("reached", 0), ("reached", 1), ("reached", 2), ("done", None)]
+    reps = [g for g in nav.core.memory if g.value.kind == "repulsor"]
+    assert len(reps) >= 10  # 4.3 m driven, one per 0.3 m, none decayed yet
+    # a new plan arrives with the repulsors in M: they stay, and do not delay it
+    before[0] = 3 if append else 0
+    nav.submit_plan(t=t, plan_id=2, points=[(0.0, 0.0)], speed=0.2)
+    v, w, _ = nav.on_reactive(t=t, v=0.3, w=0.0)
+    check(t, v, w)
+    assert nav.status()["active"] == 0
+    assert all(g in nav.core.memory for g in reps)
+    more, _, _ = drive(nav, robot, t_max=t + 60.0, on_step=check, t0=t + 0.1)
+    assert [(e.plan_id, e.kind, e.index) for e in more] == [(2, "reached", 0), (2, "done", None)]
+    assert superseded == []
 
 
 @pytest.mark.parametrize(

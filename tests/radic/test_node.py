@@ -171,12 +171,17 @@ def test_help_works(capsys):
 
 
 async def test_range_data_feeds_the_guard():
-    # A wall 0.35 m ahead of the robot's centre, seen by the laser: the plan's goal is
-    # behind it, the reactive layer cruises, RADIC must not drive on.
+    # An obstacle 0.3-0.35 m ahead of the robot's centre, first seen by the sonar ring
+    # alone, then by the laser: the plan's goal is behind it, the reactive layer
+    # cruises, RADIC must not drive on.
+    def sonar(t, ranges):
+        return Sonar(t=t, angles=(0.0, math.pi / 2), ranges=ranges, fov=0.26,
+                     range_min=0.02, range_max=5.0)
+
     n = 61
     angles = [-0.5 + i / (n - 1) for i in range(n)]
     ranges = [min(4.0, 0.35 / math.cos(a)) for a in angles]
-    scan = Scan(t=0.1, angle_min=-0.5, angle_increment=1.0 / (n - 1), range_min=0.02,
+    scan = Scan(t=0.3, angle_min=-0.5, angle_increment=1.0 / (n - 1), range_min=0.02,
                 range_max=8.0, ranges=tuple(ranges))
     async with Harness(["--start", "0,0,0", "--speed", "0.2"]) as h:
         await h.send(keys.encoders(R), Encoders(t=0.0, left=0, right=0))
@@ -184,13 +189,19 @@ async def test_range_data_feeds_the_guard():
         await h.send(keys.reactive_cmd_vel(R), CmdVel(t=0.05, v=0.3, w=0.0))
         free = h.drain(h.cmd)[-1]
         assert free.v == pytest.approx(0.2)
-        await h.send(keys.scan(R), scan)
+        # the sonar: an echo 0.3 m dead ahead (and one 0.6 m to the left, off the path)
+        await h.send(keys.sonar(R), sonar(0.1, (0.3, 0.6)))
         await h.send(keys.reactive_cmd_vel(R), CmdVel(t=0.15, v=0.3, w=0.0))
+        assert h.drain(h.cmd)[-1].v < 0.05
+        # the next cycle hears the obstacle 2 m ahead: clear again at the plan's speed
+        await h.send(keys.sonar(R), sonar(0.2, (2.0, 0.6)))
+        await h.send(keys.reactive_cmd_vel(R), CmdVel(t=0.25, v=0.3, w=0.0))
+        assert h.drain(h.cmd)[-1].v == pytest.approx(0.2)
+        # the laser (which replaces the sonar for the guard) sees the wall 0.35 m ahead
+        await h.send(keys.scan(R), scan)
+        await h.send(keys.reactive_cmd_vel(R), CmdVel(t=0.35, v=0.3, w=0.0))
         blocked = h.drain(h.cmd)[-1]
         assert blocked.v < 0.05
-        sonar = Sonar(t=0.2, angles=(0.0,), ranges=(0.3,), fov=0.26, range_min=0.02,
-                      range_max=5.0)
-        assert h.node.on_sonar(sonar) == []
 
 
 def test_range_guard_flags():
@@ -226,15 +237,22 @@ async def test_compass_only_while_someone_listens():
         assert keys.compass(R) not in sent
 
 
-async def test_a_laser_replaces_the_sonar_for_the_guard():
+async def test_a_fresh_laser_replaces_the_sonar_and_a_stale_one_falls_back_to_it():
     sonar = Sonar(t=0.1, angles=(0.0,), ranges=(0.3,), fov=0.26, range_min=0.02,
                   range_max=5.0)
     scan = Scan(t=0.2, angle_min=-0.5, angle_increment=0.5, range_min=0.02, range_max=8.0,
                 ranges=(4.0, 4.0, 4.0))
     async with Harness(["--start", "0,0,0"]) as h:
+        age = h.node.nav.config.guard_max_age
         await h.send(keys.sonar(R), sonar)
-        assert "sonar" in h.node.nav._ranges
+        assert h.node.nav._ranges["sonar"][0] == 0.1
         await h.send(keys.scan(R), scan)
-        assert set(h.node.nav._ranges) == {"laser"}
         await h.send(keys.sonar(R), replace(sonar, t=0.3))
-        assert set(h.node.nav._ranges) == {"laser"}  # unsubscribed: no longer read
+        assert h.node.nav._ranges["sonar"][0] == 0.1  # laser fresh: sonar not processed
+        assert h.node.sonar_skipped == 1
+        late = 0.2 + age + 0.1
+        await h.send(keys.sonar(R), replace(sonar, t=late))  # laser stale: sonar again
+        assert h.node.nav._ranges["sonar"][0] == pytest.approx(late)
+        await h.send(keys.scan(R), replace(scan, t=late + 0.05))
+        await h.send(keys.sonar(R), replace(sonar, t=late + 0.1))
+        assert h.node.nav._ranges["sonar"][0] == pytest.approx(late)  # laser back

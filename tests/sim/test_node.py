@@ -16,7 +16,8 @@ import pytest
 from protocol import keys
 from protocol.bus import Fifo, MemoryBus, MemoryNetwork, ZenohBus
 from protocol.messages import Clock, CmdVel, Encoders, Scan, Sonar, Truth, World
-from sim.node import SimNode, build_parser, make_simulation
+from protocol.node import Runner
+from sim.node import SimNode, build_parser, make_simulation, node_spec
 from sim.scenario import RobotSpec, Scenario, SensorsSpec, load_scenario
 from sim.simulation import Simulation
 from tests.conftest import stop_process
@@ -24,19 +25,35 @@ from tests.conftest import stop_process
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def memory_node(scenario: str = "obstruct", rtf: float = 1000.0):
+def memory_node(scenario: str = "obstruct", rtf: float = 1000.0, duration: float = 2.0):
     net = MemoryNetwork()
     sim_bus = MemoryBus("sim", network=net)
     test_bus = MemoryBus("test", network=net)
-    node = SimNode(bus=sim_bus, sim=Simulation(scenario=load_scenario(scenario)), rtf=rtf)
+    sim = Simulation(scenario=load_scenario(scenario))
+    node = SimNode(sim=sim, rtf=rtf, duration=duration)
     return node, sim_bus, test_bus
 
 
+async def run(node: SimNode, bus: MemoryBus) -> Runner:
+    """Run the node's spec on ``bus`` until its duration has passed."""
+    runner = Runner(bus, node_spec(node))
+    await asyncio.wait_for(runner.run(), 60)
+    return runner
+
+
+async def started(node: SimNode, bus: MemoryBus, test_bus: MemoryBus) -> asyncio.Task:
+    """The node running as a task, once its liveliness shows."""
+    task = asyncio.ensure_future(run(node, bus))
+    await test_bus.wait_alive([("sim", "r1")], timeout=5.0)
+    return task
+
+
 async def test_node_serves_the_world_with_known_and_unknown_obstacles():
-    node, _, test_bus = memory_node("obstruct")
-    node.start()
+    node, sim_bus, test_bus = memory_node("obstruct", rtf=1.0)
+    task = await started(node, sim_bus, test_bus)
     assert ("sim", "r1") in test_bus.alive()
     world = await test_bus.request(keys.world(), World)
+    task.cancel()
     assert world is not None
     assert world.bounds == (-1.0, -2.0, 4.0, 2.0)
     assert world.polygons == ()  # the §5.3 box is not on the planner's map...
@@ -44,11 +61,10 @@ async def test_node_serves_the_world_with_known_and_unknown_obstacles():
 
 
 async def test_world_query_gives_moving_obstacles_where_they_are_now():
-    node, _, test_bus = memory_node("crossing")
-    node.start()
-    before = await test_bus.request(keys.world(), World)
-    await node.run(duration=2.0)
-    after = await test_bus.request(keys.world(), World)
+    node, sim_bus, test_bus = memory_node("crossing")
+    before = node.world_message()
+    await run(node, sim_bus)
+    after = node.world_message()
     assert before is not None and after is not None and after.t == pytest.approx(2.0)
     (b,), (a,) = before.dynamic, after.dynamic
     dy = sum(p[1] for p in a) / 4 - sum(p[1] for p in b) / 4
@@ -56,11 +72,11 @@ async def test_world_query_gives_moving_obstacles_where_they_are_now():
 
 
 async def test_node_drives_the_robot_from_cmd_vel_and_stops_on_watchdog():
-    node, sim_bus, test_bus = memory_node("square")
+    node, sim_bus, test_bus = memory_node("square", rtf=100.0)
     truths = test_bus.subscribe(keys.truth("r1"), Truth, Fifo())
-    node.start()
+    task = await started(node, sim_bus, test_bus)
     test_bus.publish(keys.cmd_vel("r1"), CmdVel(t=0.0, v=0.2, w=0.0))
-    await node.run(duration=2.0)  # one command, then silence: the watchdog stops the robot
+    await task  # one command, then silence: the watchdog stops the robot
     last = None
     while (m := truths.get_nowait()) is not None:
         last = m
@@ -73,20 +89,20 @@ async def test_node_drives_the_robot_from_cmd_vel_and_stops_on_watchdog():
 
 
 async def test_node_rejects_absurd_commands_and_counts_them():
-    node, _, test_bus = memory_node("square")
-    node.start()
-    test_bus.publish(keys.cmd_vel("r1"), CmdVel(t=0.0, v=0.2, w=0.0))
+    node, _, _ = memory_node("square")
+    handle = node.on_cmd_vel("r1")
+    handle(CmdVel(t=0.0, v=0.2, w=0.0))
     node.step()
-    test_bus.publish(keys.cmd_vel("r1"), CmdVel(t=0.0, v=500.0, w=0.0))
+    handle(CmdVel(t=0.0, v=500.0, w=0.0))
     node.step()
-    test_bus.publish(keys.cmd_vel("r1"), CmdVel(t=0.0, v=1.5, w=0.0))
+    handle(CmdVel(t=0.0, v=1.5, w=0.0))
     node.step()
-    assert node.stats()["r1"] == {"rejected": 1, "clamped": 1, "invalid": 0}
+    assert node.stats()["r1"] == {"rejected": 1, "clamped": 1}
     assert node.sim.robots["r1"].drive.commanded == (1.2, 0.0)
 
 
 async def test_node_publishes_each_stream_at_its_sim_rate_on_the_memory_bus():
-    node, _, test_bus = memory_node("square")
+    node, sim_bus, test_bus = memory_node("square")
     subs = {
         "clock": test_bus.subscribe(keys.clock(), Clock, Fifo()),
         "encoders": test_bus.subscribe(keys.encoders("r1"), Encoders, Fifo()),
@@ -94,29 +110,27 @@ async def test_node_publishes_each_stream_at_its_sim_rate_on_the_memory_bus():
         "scan": test_bus.subscribe(keys.scan("r1"), Scan, Fifo()),
         "truth": test_bus.subscribe(keys.truth("r1"), Truth, Fifo()),
     }
-    node.start()
-    await node.run(duration=2.0)
+    await run(node, sim_bus)
     counts = {k: s.pending() for k, s in subs.items()}
     # t = 0 is published once at start, then each rate over 2 s.
     assert counts == {"clock": 101, "encoders": 21, "sonar": 21, "scan": 21, "truth": 41}
 
 
 async def test_node_paces_at_the_real_time_factor():
-    node, _, _ = memory_node("square", rtf=20.0)
-    node.start()
+    node, sim_bus, _ = memory_node("square", rtf=20.0, duration=4.0)
     loop = asyncio.get_running_loop()
     t0 = loop.time()
-    await node.run(duration=4.0)  # 4 s of sim time at 20x: 0.2 s of wall time
+    await run(node, sim_bus)  # 4 s of sim time at 20x: 0.2 s of wall time
     wall = loop.time() - t0
     assert 0.18 <= wall < 1.5
 
 
 async def test_node_reports_the_factor_it_achieves_when_it_cannot_keep_up(caplog):
-    node, _, _ = memory_node("square", rtf=1e6)  # no machine steps a million times real time
+    # no machine steps a million times real time
+    node, sim_bus, _ = memory_node("square", rtf=1e6, duration=20.0)
     node.report_interval = 0.05
-    node.start()
     with caplog.at_level("WARNING", logger="sim.node"):
-        await node.run(duration=20.0)
+        await run(node, sim_bus)
     assert node.achieved_rtf is not None and node.achieved_rtf < 1e5
     assert any("cannot keep up" in r.getMessage() for r in caplog.records)
     assert node.sim.t == pytest.approx(20.0)
@@ -130,13 +144,14 @@ async def test_node_runs_several_robots_each_under_its_own_id():
     )
     sc = Scenario(name="two", path="<test>", world=base.world, robots=robots, task=base.task)
     net = MemoryNetwork()
-    node = SimNode(bus=MemoryBus("sim", network=net), sim=Simulation(scenario=sc), rtf=1000.0)
+    node = SimNode(sim=Simulation(scenario=sc), rtf=100.0, duration=0.4)
+    sim_bus = MemoryBus("sim", network=net)
     test_bus = MemoryBus("test", network=net)
     truth = {rid: test_bus.subscribe(keys.truth(rid), Truth, Fifo()) for rid in ("r1", "r2")}
     scans = {rid: test_bus.subscribe(keys.scan(rid), Scan, Fifo()) for rid in ("r1", "r2")}
-    node.start()
+    task = await started(node, sim_bus, test_bus)
     test_bus.publish(keys.cmd_vel("r2"), CmdVel(t=0.0, v=0.3, w=0.0))
-    await node.run(duration=0.4)
+    await task
     last = {}
     for rid, sub in truth.items():
         while (m := sub.get_nowait()) is not None:

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from components.baseline.edt import distance_transform
-from components.baseline.mcl import DiffDriveOdometry, MCLConfig, MonteCarloLocalizer, wrap_angle
-from components.baseline.node import make_parser, prepare
+from components.baseline.mcl import DiffDriveOdometry, MCLConfig, MonteCarloLocalizer
+from components.baseline.node import build_parser, prepare
 from components.grid import OccupancyGrid
+from geometry.angles import wrap_angle
 from sim.simulation import Simulation
 
 RES = 0.05
@@ -162,7 +163,7 @@ def drive_office(seed: int) -> dict:
     south through door-2 into office-1. Returns the final truth and estimate, the MCL
     error and, for comparison, the error of dead reckoning from the same initial guess.
     """
-    args = make_parser().parse_args(
+    args = build_parser().parse_args(
         ["--scenario", "office", "--set", "odometry_error=true", "--set", f"seed={seed}"])
     scenario, core = prepare(args)
     sim = Simulation(scenario=scenario)

@@ -16,9 +16,9 @@ from components.baseline.node import (
     BaselineNode,
     build_configs,
     build_core,
+    build_parser,
     config_dict,
     main,
-    make_parser,
     task_points,
 )
 from protocol import keys
@@ -31,7 +31,7 @@ from sim.simulation import Simulation
 def run_core(name: str, overrides: dict[str, str] | None = None):
     """Sim + BaselineCore in one loop; returns (events, truth track, contacts, core, t)."""
     scenario = load_scenario(name, overrides or {})
-    core = build_core(scenario, "r1", make_parser().parse_args(["--scenario", name]))
+    core = build_core(scenario, "r1", build_parser().parse_args(["--scenario", name]))
     sim = Simulation(scenario=scenario)
     core.set_plan(0.0, task_points(scenario))
     events, track, contacts, done = [], [], 0, False
@@ -103,7 +103,7 @@ def test_configs_by_carmen_names() -> None:
 
 
 def test_help_names_it_carmen_style() -> None:
-    text = make_parser().format_help()
+    text = build_parser().format_help()
     assert "CARMEN-style" in text and "--scenario" in text and "--param" in text
 
 
@@ -120,7 +120,7 @@ async def run_node_on_bus(
     poses = simbus.subscribe(keys.baseline_pose("r1"), Pose, Latest())
     events = simbus.subscribe(keys.nav_events("r1"), RadicEvent, Fifo())
     node_task = asyncio.create_task(
-        main(bus, make_parser().parse_args(["--scenario", name, *argv]))
+        main(bus, build_parser().parse_args(["--scenario", name, *argv]))
     )
     try:
         await simbus.wait_alive([("baseline", "r1")], timeout=10.0)
@@ -192,10 +192,8 @@ async def test_node_follows_a_plan_message() -> None:
 
 def test_node_ignores_unknown_place() -> None:
     scenario = load_scenario("obstruct")
-    core = build_core(scenario, "r1", make_parser().parse_args(["--scenario", "obstruct"]))
-    node = BaselineNode(
-        bus=MemoryBus("baseline"), core=core, robot="r1", scenario=scenario, use_task=False
-    )
+    core = build_core(scenario, "r1", build_parser().parse_args(["--scenario", "obstruct"]))
+    node = BaselineNode(core=core, robot="r1", scenario=scenario, use_task=False)
     from protocol.messages import Goal
 
     node.on_goal(Goal(t=0.0, place="nowhere"))
@@ -228,17 +226,41 @@ def test_bad_inputs_are_clear_errors_before_the_bus_opens():
 
 
 async def test_an_empty_plan_is_rejected_with_an_event_and_a_bad_message_is_not_fatal():
-    from components.baseline.node import BaselineNode, prepare
+    import asyncio
 
-    args = make_parser().parse_args(["--scenario", "square"])
+    from components.baseline.node import BaselineNode, node_spec, prepare
+    from protocol.messages import Fault
+    from protocol.node import Runner
+
+    args = build_parser().parse_args(["--scenario", "square"])
     scenario, core = prepare(args)
     net = MemoryNetwork()
     bus = MemoryBus("baseline", network=net)
     watcher = MemoryBus("test", network=net)
     events = watcher.subscribe(keys.nav_events("r1"), RadicEvent, Fifo())
-    node = BaselineNode(bus=bus, core=core, robot="r1", scenario=scenario, use_task=False)
-    node.on_plan(Plan(t=1.0, plan_id=4, points=()))
-    ev = events.get_nowait()
-    assert ev.kind == "rejected" and ev.plan_id == 4 and "no points" in ev.reason
-    node.guarded("plan", lambda m: 1 / 0, Plan(t=2.0, plan_id=5, points=((1.0, 0.0),)))
-    assert node.errors == 1
+    faults = watcher.subscribe(keys.faults("r1"), Fault, Fifo())
+    cmds = watcher.subscribe(keys.cmd_vel("r1"), CmdVel, Fifo())
+    node = BaselineNode(core=core, robot="r1", scenario=scenario, use_task=False)
+    runner = Runner(bus, node_spec(node))
+    task = asyncio.ensure_future(runner.run())
+    await watcher.wait_alive([("baseline", "r1")], timeout=5.0)
+    try:
+        watcher.publish(keys.plan("r1"), Plan(t=1.0, plan_id=4, points=()))
+        ev = events.get_nowait()
+        assert ev.kind == "rejected" and ev.plan_id == 4 and "no points" in ev.reason
+        watcher.publish_raw(keys.plan("r1"), b"\xc1 not msgpack")
+        assert runner.stats()[keys.plan("r1")]["invalid"] == 1 and runner.errors == 0
+
+        def broken(*_args, **_kwargs):
+            raise RuntimeError("boom")
+
+        core.set_plan = broken  # type: ignore[method-assign]
+        for i in range(3):
+            watcher.publish(keys.plan("r1"), Plan(t=2.0 + i, plan_id=5 + i, points=((1.0, 0.0),)))
+        assert runner.errors == 3
+        assert [(c.v, c.w) for c in iter(cmds.get_nowait, None)] == [(0.0, 0.0)]
+        fault = faults.get_nowait()
+        assert fault.component == "baseline" and "boom" in fault.reason and fault.failures == 3
+    finally:
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)

@@ -14,15 +14,14 @@ from components.reactive.schemas import (
     ReactiveConfigError,
     ReactiveLayer,
     Wander,
-    arc_free_distance,
     avoid_obstacle,
-    forward_free_distance,
     move_ahead,
     scan_points,
     sector_obstacles,
     sonar_points,
     vector_to_command,
 )
+from geometry.free_space import arc_free_distance, forward_free_distance
 
 
 @dataclass(frozen=True)
