@@ -111,6 +111,10 @@ def main(argv: list[str] | None = None) -> int:
 
     # Block the stop signals before zenoh starts its threads (they inherit the mask), so
     # the main thread alone takes them, with sigwait: nothing runs in Python while idle.
+    # A handler first, as asyncio's add_signal_handler does: a SIGINT ignored by a
+    # non-interactive shell's ``&`` would otherwise be discarded rather than left pending.
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, lambda *_: None)
     signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     mode = "peer" if args.listen else args.mode
     try:
