@@ -40,8 +40,10 @@ def office(size: float, res: float) -> OccupancyGrid:
     t = 0.1
     s = size
     polys = [
-        ((0, 0), (s, 0), (s, t), (0, t)), ((0, s - t), (s, s - t), (s, s), (0, s)),
-        ((0, 0), (t, 0), (t, s), (0, s)), ((s - t, 0), (s, 0), (s, s), (s - t, s)),
+        ((0, 0), (s, 0), (s, t), (0, t)),
+        ((0, s - t), (s, s - t), (s, s), (0, s)),
+        ((0, 0), (t, 0), (t, s), (0, s)),
+        ((s - t, 0), (s, 0), (s, s), (s - t, s)),
         # partition at x = s/2 with a 1 m door near the top
         ((s / 2, 0), (s / 2 + t, 0), (s / 2 + t, s - 2.0), (s / 2, s - 2.0)),
         ((s * 0.2, s * 0.3), (s * 0.3, s * 0.3), (s * 0.3, s * 0.4), (s * 0.2, s * 0.4)),
@@ -98,10 +100,11 @@ def bench_mcl(repeat: int) -> None:
     n = mcl.config.num_particles
     beams = len(range(0, 181, mcl.config.laser_skip))
     print(f"MCL build (6x6 m @ 0.05 m, likelihood field): {build:8.2f} ms")
-    print(f"MCL motion update ({n} particles):             {med_m:8.3f} ms median, "
-          f"{max_m:.3f} max")
-    print(f"MCL motion+laser+resample ({n} p, 181 beams, skip "
-          f"{mcl.config.laser_skip} = {beams}): {med_f:8.3f} ms median, {max_f:.3f} max")
+    print(f"MCL motion update ({n} particles):             {med_m:8.3f} ms median, {max_m:.3f} max")
+    print(
+        f"MCL motion+laser+resample ({n} p, 181 beams, skip "
+        f"{mcl.config.laser_skip} = {beams}): {med_f:8.3f} ms median, {max_f:.3f} max"
+    )
 
 
 def bench_replan(size: float, res: float, repeat: int) -> None:
@@ -116,7 +119,7 @@ def bench_replan(size: float, res: float, repeat: int) -> None:
     truth = grid.occupied.copy()
     bx, by = int((1.0 + 1.2 * math.cos(0.6)) / res), int((1.0 + 1.2 * math.sin(0.6)) / res)
     k = max(1, int(0.2 / res))
-    truth[by - k:by + k, bx - k:bx + k] = True
+    truth[by - k : by + k, bx - k : bx + k] = True
     ranges = cast(truth, res, pose, angles, 8.0)
 
     def replan() -> None:
@@ -126,10 +129,12 @@ def bench_replan(size: float, res: float, repeat: int) -> None:
 
     med, mx = timed(replan, repeat)
     ny, nx = grid.occupied.shape
-    print(f"replan {size:4.0f}x{size:<3.0f}m @ {res:.2f} m ({nx}x{ny} cells): "
-          f"{med:9.2f} ms median, "
-          f"{mx:9.2f} max   (planner build {build:.1f} ms; at 5 Hz = "
-          f"{min(100.0, med * 5 / 10):.0f}% of a core)")
+    print(
+        f"replan {size:4.0f}x{size:<3.0f}m @ {res:.2f} m ({nx}x{ny} cells): "
+        f"{med:9.2f} ms median, "
+        f"{mx:9.2f} max   (planner build {build:.1f} ms; at 5 Hz = "
+        f"{min(100.0, med * 5 / 10):.0f}% of a core)"
+    )
 
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -137,8 +142,19 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 def run_mode(mode: str, rtf: float, port: int) -> dict:
     """One ``run_all.py --json`` run of the square; its summary (the last stdout line)."""
-    cmd = [sys.executable, os.path.join(ROOT, "run_all.py"), "--mode", mode, "--scenario",
-           "square", "--rtf", str(rtf), "--port", str(port), "--json"]
+    cmd = [
+        sys.executable,
+        os.path.join(ROOT, "run_all.py"),
+        "--mode",
+        mode,
+        "--scenario",
+        "square",
+        "--rtf",
+        str(rtf),
+        "--port",
+        str(port),
+        "--json",
+    ]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
     lines = [ln for ln in proc.stdout.splitlines() if ln.strip().startswith("{")]
     if not lines:
@@ -154,16 +170,20 @@ def bench_cpu(rtf: float, port: int) -> None:
     for name, res in (("CARMEN-style baseline", base), ("RADIC (radic-only)", radic)):
         cpu = res.get("cpu_percent", {})
         parts = ", ".join(f"{k} {v:.2f}%" for k, v in cpu.items())
-        print(f"  {name:22s} ok={res.get('ok')} reached {res.get('reached')}/{res.get('total')}"
-              f" sim {res.get('sim_time_s')} s, {res.get('distance_m')} m, contacts "
-              f"{res.get('contacts')}; cpu: {parts}")
+        print(
+            f"  {name:22s} ok={res.get('ok')} reached {res.get('reached')}/{res.get('total')}"
+            f" sim {res.get('sim_time_s')} s, {res.get('distance_m')} m, contacts "
+            f"{res.get('contacts')}; cpu: {parts}"
+        )
     b = base.get("cpu_percent", {}).get("baseline")
     r = sum(v for k, v in radic.get("cpu_percent", {}).items() if k in ("radic", "reactive"))
     rr = radic.get("cpu_percent", {}).get("radic")
     if b is not None and rr:
-        print(f"  baseline / radic process: {b:.2f}% / {rr:.2f}% = {b / rr:.1f}x; "
-              f"baseline / (radic + reactive): {b:.2f}% / {r:.2f}% = {b / r:.1f}x "
-              f"(paper: 46.3% / 2.9% = 16x)")
+        print(
+            f"  baseline / radic process: {b:.2f}% / {rr:.2f}% = {b / rr:.1f}x; "
+            f"baseline / (radic + reactive): {b:.2f}% / {r:.2f}% = {b / r:.1f}x "
+            f"(paper: 46.3% / 2.9% = 16x)"
+        )
 
 
 def main() -> None:
@@ -173,8 +193,10 @@ def main() -> None:
     ap.add_argument("--rtf", type=float, default=1.0, help="sim real-time factor (default 1)")
     ap.add_argument("--port", type=int, default=17480, help="router port for the runs")
     args = ap.parse_args()
-    print(f"CARMEN-style baseline core benchmark — Python {platform.python_version()}, "
-          f"numpy {np.__version__}, {platform.machine()}, {os.cpu_count()} CPUs")
+    print(
+        f"CARMEN-style baseline core benchmark — Python {platform.python_version()}, "
+        f"numpy {np.__version__}, {platform.machine()}, {os.cpu_count()} CPUs"
+    )
     bench_mcl(max(args.repeat, 50))
     for size in (6.0, 20.0):
         for res in (0.1, 0.05):

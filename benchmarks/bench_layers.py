@@ -105,8 +105,10 @@ def bench_astar(repeat: int) -> None:
         f" {results[0].expanded} expansions: the whole reachable space)"
     )
     # The full planner path (resolve, checks, snap, thin) on the random-box map.
-    planner = GridPlanner(world=(bounds, boxes(np.random.default_rng(1), 40)),
-                          config=PlannerConfig(resolution=0.1, inflate=0.26))
+    planner = GridPlanner(
+        world=(bounds, boxes(np.random.default_rng(1), 40)),
+        config=PlannerConfig(resolution=0.1, inflate=0.26),
+    )
     t0 = time.perf_counter()
     res = planner.plan((0.6, 0.6), (19.4, 19.4))
     print(

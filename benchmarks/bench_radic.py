@@ -38,13 +38,15 @@ from radic.dead_reckoning import WheelGeometry  # noqa: E402
 from radic.navigation import NavConfig, NavigationRadic  # noqa: E402
 
 
-def cost_per_call(n_points: int, calls: int, repeats: int, all_active: bool = False,
-                  **cfg: object) -> float:
+def cost_per_call(
+    n_points: int, calls: int, repeats: int, all_active: bool = False, **cfg: object
+) -> float:
     """Median over ``repeats`` of the mean wall time per update [s]. ``all_active``: the
     goals get no blocking goals (every one acts in chooseAction) instead of §4.1's ordered
     blocking (one acts, the rest wait)."""
-    nav = NavigationRadic(config=NavConfig(**cfg), geometry=WheelGeometry(),
-                          start_pose=(0.0, 0.0, 0.0))
+    nav = NavigationRadic(
+        config=NavConfig(**cfg), geometry=WheelGeometry(), start_pose=(0.0, 0.0, 0.0)
+    )
     if all_active:
         nav.strategy = NoBlocking()
     nav.on_encoders(0.0, 0, 0)
@@ -83,8 +85,19 @@ def process_bench(seconds: float) -> None:
     endpoint = f"tcp/127.0.0.1:{port}"
     router = open_router([endpoint])
     proc = subprocess.Popen(
-        [sys.executable, "-m", "radic", "--start", "0,0,0", "--connect", endpoint,
-         "--log-level", "WARNING"], cwd=ROOT)
+        [
+            sys.executable,
+            "-m",
+            "radic",
+            "--start",
+            "0,0,0",
+            "--connect",
+            endpoint,
+            "--log-level",
+            "WARNING",
+        ],
+        cwd=ROOT,
+    )
     try:
         res = asyncio.run(_timed_run(endpoint, proc.pid, seconds))
     finally:
@@ -93,11 +106,16 @@ def process_bench(seconds: float) -> None:
         router.close()  # type: ignore[attr-defined]
     d, th = res["direct"], res["through"]
     added = [th[t] - d[t] for t in th if t in d]
-    print(f"process run: {seconds:g} s wall, reactive 20 Hz + encoders 50 Hz, "
-          f"10,000-point plan queued; {len(res['sent'])} commands sent, "
-          f"{len(d)} seen direct, {len(th)} through RADIC")
-    for name, lat in (("direct (no RADIC)", list(d.values())),
-                      ("through RADIC", list(th.values())), ("added by RADIC", added)):
+    print(
+        f"process run: {seconds:g} s wall, reactive 20 Hz + encoders 50 Hz, "
+        f"10,000-point plan queued; {len(res['sent'])} commands sent, "
+        f"{len(d)} seen direct, {len(th)} through RADIC"
+    )
+    for name, lat in (
+        ("direct (no RADIC)", list(d.values())),
+        ("through RADIC", list(th.values())),
+        ("added by RADIC", added),
+    ):
         ms = [x * 1e3 for x in lat]
         print(f"  {name:<18} p50 {_pct(ms, 0.5):7.3f} ms   p99 {_pct(ms, 0.99):7.3f} ms")
     print(f"  radic process CPU: {100 * res['cpu'] / res['span']:.2f} % of one core")
@@ -120,8 +138,10 @@ async def _timed_run(endpoint: str, pid: int, seconds: float) -> dict[str, objec
     try:
         sd = obs.subscribe(keys.reactive_cmd_vel(), CmdVel, Fifo())
         st = obs.subscribe(keys.cmd_vel(), CmdVel, Fifo())
-        tasks = [asyncio.ensure_future(watch(sd, direct)),
-                 asyncio.ensure_future(watch(st, through))]
+        tasks = [
+            asyncio.ensure_future(watch(sd, direct)),
+            asyncio.ensure_future(watch(st, through)),
+        ]
         await obs.wait_alive([("radic", keys.DEFAULT_ROBOT)], timeout=60)
         await asyncio.sleep(0.5)  # let subscriptions propagate through the router
         now = time.monotonic()
@@ -151,9 +171,13 @@ async def _timed_run(endpoint: str, pid: int, seconds: float) -> dict[str, objec
         for t in tasks:
             t.cancel()
         sent_set = set(sent)
-        return {"sent": sent, "span": span, "cpu": cpu,
-                "direct": {t: v for t, v in direct.items() if t in sent_set},
-                "through": {t: v for t, v in through.items() if t in sent_set}}
+        return {
+            "sent": sent,
+            "span": span,
+            "cpu": cpu,
+            "direct": {t: v for t, v in direct.items() if t in sent_set},
+            "through": {t: v for t, v in through.items() if t in sent_set},
+        }
     finally:
         await pub.aclose()
         await obs.aclose()
@@ -164,12 +188,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calls", type=int, default=20_000)
     ap.add_argument("--repeats", type=int, default=7)
-    ap.add_argument("--process", type=float, default=0.0, metavar="S",
-                    help="also run the process benchmark for S wall seconds")
+    ap.add_argument(
+        "--process",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="also run the process benchmark for S wall seconds",
+    )
     a = ap.parse_args()
     rows = []
-    for label, cfg in (("defaults", {}), ("floating+timeout", {"floating_points": True,
-                                                               "goal_timeout": 1e9})):
+    for label, cfg in (
+        ("defaults", {}),
+        ("floating+timeout", {"floating_points": True, "goal_timeout": 1e9}),
+    ):
         small = cost_per_call(10, a.calls, a.repeats, **cfg)
         big = cost_per_call(10_000, a.calls, a.repeats, **cfg)
         rows.append((label, small, big))
@@ -177,8 +208,10 @@ def main() -> None:
     for label, small, big in rows:
         print(f"{label:<18} {small * 1e6:14.2f} {big * 1e6:16.2f} {big / small:6.2f}")
     active = cost_per_call(10, a.calls, a.repeats, all_active=True)
-    print(f"{'10 goals all active':<18} {active * 1e6:14.2f}   (no blocking: every goal's "
-          "update_goal and choose_action run)")
+    print(
+        f"{'10 goals all active':<18} {active * 1e6:14.2f}   (no blocking: every goal's "
+        "update_goal and choose_action run)"
+    )
     print("targets: < 20 us per update with 10 goals; ratio <= 1.5")
     if a.process > 0:
         process_bench(a.process)

@@ -50,9 +50,21 @@ def free_port() -> int:
 
 def run(rtf: float, sets: list[str], extra: list[str]) -> dict:
     """One launch; returns its JSON summary."""
-    cmd = [sys.executable, "run_all.py", "--mode", "radic-only", "--scenario", "square",
-           "--rtf", str(rtf), "--port", str(free_port()), "--json",
-           *[a for s in sets for a in ("--set", s)], *extra]
+    cmd = [
+        sys.executable,
+        "run_all.py",
+        "--mode",
+        "radic-only",
+        "--scenario",
+        "square",
+        "--rtf",
+        str(rtf),
+        "--port",
+        str(free_port()),
+        "--json",
+        *[a for s in sets for a in ("--set", s)],
+        *extra,
+    ]
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
     lines = [ln for ln in done.stdout.splitlines() if ln.startswith("{")]
     if not lines:
@@ -70,10 +82,14 @@ def main() -> None:
         "the plan's sim time / rtf plus a few seconds of start-up.",
     )
     ap.add_argument("--runs", type=int, default=3, help="launches per variant (default 3)")
-    ap.add_argument("--rtf", type=float, default=2.0,
-                    help="simulator real-time factor (default 2)")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="scenario override for every run (e.g. sonar=false), repeatable")
+    ap.add_argument("--rtf", type=float, default=2.0, help="simulator real-time factor (default 2)")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="scenario override for every run (e.g. sonar=false), repeatable",
+    )
     a = ap.parse_args()
     if a.runs < 1 or not a.rtf > 0:
         ap.error("--runs must be >= 1 and --rtf > 0")
@@ -86,35 +102,51 @@ def main() -> None:
         rows["pass-through"].append(run(a.rtf, a.set, ["--swap", PASSTHROUGH, *bounded]))
         rows["floor"].append(run(a.rtf, a.set, ["--swap", FLOOR, *bounded]))
     others = sorted({p for rs in rows.values() for r in rs for p in r["cpu_percent"]} - {"radic"})
-    print(f"square, radic-only, rtf {a.rtf:g}, {a.runs} runs each"
-          + (f", --set {' '.join(a.set)}" if a.set else ""))
-    print(f"{'mediator':<14} {'ok':>5} {'sim s':>7} {'CPU % (median)':>15} {'range':>14}"
-          + "".join(f" {p + ' %':>11} {'range':>13}" for p in others))
+    print(
+        f"square, radic-only, rtf {a.rtf:g}, {a.runs} runs each"
+        + (f", --set {' '.join(a.set)}" if a.set else "")
+    )
+    print(
+        f"{'mediator':<14} {'ok':>5} {'sim s':>7} {'CPU % (median)':>15} {'range':>14}"
+        + "".join(f" {p + ' %':>11} {'range':>13}" for p in others)
+    )
     med = {}
     for name, rs in rows.items():
         cpu = [r["cpu_percent"]["radic"] for r in rs]
         med[name] = statistics.median(cpu)
         ok = sum(bool(r["ok"]) for r in rs)
         sim_s = statistics.median(r["sim_time_s"] for r in rs)
-        line = (f"{name:<14} {ok:>2}/{len(rs):<2} {sim_s:7.1f}"
-                f" {med[name]:15.2f} {min(cpu):6.2f}-{max(cpu):<6.2f}")
+        line = (
+            f"{name:<14} {ok:>2}/{len(rs):<2} {sim_s:7.1f}"
+            f" {med[name]:15.2f} {min(cpu):6.2f}-{max(cpu):<6.2f}"
+        )
         for p in others:
             vals = [r["cpu_percent"][p] for r in rs if p in r["cpu_percent"]]
-            line += (f" {statistics.median(vals):11.2f} {min(vals):6.2f}-{max(vals):<6.2f}"
-                     if vals else f" {'-':>11} {'':13}")
+            line += (
+                f" {statistics.median(vals):11.2f} {min(vals):6.2f}-{max(vals):<6.2f}"
+                if vals
+                else f" {'-':>11} {'':13}"
+            )
         print(line)
-    print(f"RADIC above the pass-through floor: {med['radic'] - med['pass-through']:.2f} "
-          f"% of one core; target for RADIC: < 1 %")
+    print(
+        f"RADIC above the pass-through floor: {med['radic'] - med['pass-through']:.2f} "
+        f"% of one core; target for RADIC: < 1 %"
+    )
 
     def ratio(name: str) -> str:
         return f"{med['radic'] / med[name]:.2f}x" if med[name] > 0 else "n/a"
 
-    print(f"RADIC / floor (medians): {ratio('floor')} (target <= {TARGET_RATIO:g}x); "
-          f"RADIC / pass-through: {ratio('pass-through')}")
+    print(
+        f"RADIC / floor (medians): {ratio('floor')} (target <= {TARGET_RATIO:g}x); "
+        f"RADIC / pass-through: {ratio('pass-through')}"
+    )
     verdict = med["radic"] <= TARGET_CPU and (
-        med["floor"] > 0 and med["radic"] / med["floor"] <= TARGET_RATIO)
-    print(f"target (RADIC <= {TARGET_CPU:g} % and <= {TARGET_RATIO:g}x floor): "
-          f"{'met' if verdict else 'not met'}")
+        med["floor"] > 0 and med["radic"] / med["floor"] <= TARGET_RATIO
+    )
+    print(
+        f"target (RADIC <= {TARGET_CPU:g} % and <= {TARGET_RATIO:g}x floor): "
+        f"{'met' if verdict else 'not met'}"
+    )
 
 
 if __name__ == "__main__":

@@ -42,7 +42,10 @@ async def one(endpoint: str, name: str, signum: int) -> tuple[float, int]:
     """Start component ``name``, wait until alive, signal it; (seconds to exit, code)."""
     proc = subprocess.Popen(
         [sys.executable, *COMMANDS[name], "--connect", endpoint, "--log-level", "WARNING"],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     watcher = ZenohBus.open("bench-shutdown", connect=[endpoint])
     try:
         await watcher.wait_alive([(name, "r1")], timeout=60)
@@ -80,8 +83,10 @@ def main() -> None:
                 res = [asyncio.run(one(endpoint, name, signum)) for _ in range(a.repeat)]
                 ms = [1e3 * r[0] for r in res]
                 codes = sorted({r[1] for r in res})
-                print(f"{name:<10} {signal.Signals(signum).name:<8} "
-                      f"{statistics.median(ms):12.1f} {max(ms):9.1f}  {codes}")
+                print(
+                    f"{name:<10} {signal.Signals(signum).name:<8} "
+                    f"{statistics.median(ms):12.1f} {max(ms):9.1f}  {codes}"
+                )
     finally:
         router.close()  # type: ignore[attr-defined]
     print("target: every component exits in under 1000 ms")

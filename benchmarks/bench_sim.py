@@ -29,8 +29,14 @@ def _scenario(n_robots: int) -> Scenario:
     for i in range(n_robots):
         # Spread the robots along the corridor (y = 4), 1 m apart.
         robots.append(RobotSpec(id=f"r{i + 1}", start=(0.8 + 1.05 * i, 4.0, 0.0)))
-    return Scenario(name=base.name, path=base.path, world=base.world, robots=tuple(robots),
-                    task=base.task, seed=0)
+    return Scenario(
+        name=base.name,
+        path=base.path,
+        world=base.world,
+        robots=tuple(robots),
+        task=base.task,
+        seed=0,
+    )
 
 
 def run(n_robots: int, seconds: float) -> float:
@@ -73,8 +79,10 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=30.0, help="sim time per run [s]")
     args = parser.parse_args()
     t_np, t_pm = scan_cost()
-    print(f"one 181-beam scan: numpy caster {t_np * 1e6:.0f} us, "
-          f"pymunk segment queries {t_pm * 1e6:.0f} us")
+    print(
+        f"one 181-beam scan: numpy caster {t_np * 1e6:.0f} us, "
+        f"pymunk segment queries {t_pm * 1e6:.0f} us"
+    )
     rtf1 = run(1, args.seconds)
     print(f"1 robot, sonar + laser: real-time factor {rtf1:.1f}x (target >= 20x)")
     rtf10 = run(10, args.seconds)

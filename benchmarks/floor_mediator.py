@@ -39,18 +39,38 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--scenario", help="accepted for the launcher's placeholders; unused")
     p.add_argument("--set", action="append", default=[], help="accepted; unused")
     p.add_argument("--robot", default="r1", help="robot id (default: %(default)s)")
-    p.add_argument("--connect", action="append", metavar="ENDPOINT",
-                   help=f"zenoh endpoint to connect to, repeatable (default: {DEFAULT_ENDPOINT})")
-    p.add_argument("--listen", action="append", metavar="ENDPOINT",
-                   help="zenoh endpoint to listen on (peer mode only; none by default)")
-    p.add_argument("--mode", choices=("client", "peer"), default="client",
-                   help="zenoh session mode (default: %(default)s)")
-    p.add_argument("--remap", action="append", default=[], metavar="FROM=TO",
-                   help="use key TO wherever this component uses FROM; a bare leaf applies "
-                   "to robot/<id>/ keys (repeatable)")
-    p.add_argument("--log-level", default="INFO",
-                   choices=("DEBUG", "INFO", "WARNING", "ERROR"),
-                   help="logging level (default: %(default)s)")
+    p.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help=f"zenoh endpoint to connect to, repeatable (default: {DEFAULT_ENDPOINT})",
+    )
+    p.add_argument(
+        "--listen",
+        action="append",
+        metavar="ENDPOINT",
+        help="zenoh endpoint to listen on (peer mode only; none by default)",
+    )
+    p.add_argument(
+        "--mode",
+        choices=("client", "peer"),
+        default="client",
+        help="zenoh session mode (default: %(default)s)",
+    )
+    p.add_argument(
+        "--remap",
+        action="append",
+        default=[],
+        metavar="FROM=TO",
+        help="use key TO wherever this component uses FROM; a bare leaf applies "
+        "to robot/<id>/ keys (repeatable)",
+    )
+    p.add_argument(
+        "--log-level",
+        default="INFO",
+        choices=("DEBUG", "INFO", "WARNING", "ERROR"),
+        help="logging level (default: %(default)s)",
+    )
     return p.parse_args(argv)
 
 
@@ -126,7 +146,8 @@ def main(argv: list[str] | None = None) -> int:
     counts = dict.fromkeys(("reactive/cmd_vel", "encoders", "plan", "scan", "sonar"), 0)
     try:
         out = session.declare_publisher(
-            key("cmd_vel"), express=True, congestion_control=zenoh.CongestionControl.DROP)
+            key("cmd_vel"), express=True, congestion_control=zenoh.CongestionControl.DROP
+        )
         put = out.put
 
         def on_reactive(sample: Any) -> None:
@@ -144,7 +165,8 @@ def main(argv: list[str] | None = None) -> int:
 
         subs = {
             "reactive/cmd_vel": session.declare_subscriber(
-                key("reactive/cmd_vel"), direct(on_reactive)),
+                key("reactive/cmd_vel"), direct(on_reactive)
+            ),
             "encoders": session.declare_subscriber(key("encoders"), direct(on_encoders)),
             "plan": session.declare_subscriber(key("plan"), direct(on_plan)),
             "sonar": session.declare_subscriber(key("sonar"), direct(on_sonar)),
@@ -160,11 +182,15 @@ def main(argv: list[str] | None = None) -> int:
 
         subs["scan"] = session.declare_subscriber(key("scan"), direct(on_scan))
         token = session.liveliness().declare_token(f"@alive/{COMPONENT}/{robot}")
-        log.info("ready: robot %s, forwarding %s -> %s",
-                 robot, key("reactive/cmd_vel"), key("cmd_vel"))
+        log.info(
+            "ready: robot %s, forwarding %s -> %s", robot, key("reactive/cmd_vel"), key("cmd_vel")
+        )
         signum = signal.sigwait(STOP_SIGNALS)
-        log.info("stopping on %s; received %s", signal.Signals(signum).name,
-                 ", ".join(f"{k} {n}" for k, n in counts.items()))
+        log.info(
+            "stopping on %s; received %s",
+            signal.Signals(signum).name,
+            ", ".join(f"{k} {n}" for k, n in counts.items()),
+        )
         token.undeclare()
         for sub in list(subs.values()):
             sub.undeclare()

@@ -55,6 +55,7 @@ def node_spec(robot: str) -> NodeSpec:
         ],
         outputs=[Output(node.k_cmd, CmdVel)],
         safe=node.stop,
+        inline=True,
     )
 
 

@@ -112,8 +112,8 @@ def polygons_of_world(world: Any, *, include_unknown: bool = False) -> tuple[Bou
     """
 
     def known(item: Any) -> bool:
-        flag = item.get("known", True) if isinstance(item, Mapping) else getattr(
-            item, "known", True
+        flag = (
+            item.get("known", True) if isinstance(item, Mapping) else getattr(item, "known", True)
         )
         return bool(flag) or include_unknown
 
@@ -391,8 +391,10 @@ def _rasterise(
         j1 = min(ny, int(math.ceil((hi[1] - ymin) / res)) + 1)
         if i0 < i1 and j0 < j1:
             px, py = np.meshgrid(xs[i0:i1], ys[j0:j1])
-            mask = _inside_polygon(px, py, poly) if poly.shape[0] >= 3 else np.zeros(
-                px.shape, dtype=bool
+            mask = (
+                _inside_polygon(px, py, poly)
+                if poly.shape[0] >= 3
+                else np.zeros(px.shape, dtype=bool)
             )
             if inflate > 0:
                 n = poly.shape[0]

@@ -51,8 +51,10 @@ def _reached(runs: list[Record]) -> str:
     for r in runs:
         s = r["summary"]
         truth = s.get("truth_reached")
-        parts.append(f"{s.get('reached', 0)}/{s.get('total', 0)}"
-                     + (f" ({truth})" if truth is not None else ""))
+        parts.append(
+            f"{s.get('reached', 0)}/{s.get('total', 0)}"
+            + (f" ({truth})" if truth is not None else "")
+        )
     return ", ".join(parts)
 
 

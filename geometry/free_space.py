@@ -7,11 +7,25 @@ frame. Used by the reactive layer's speed governor and by RADIC's range guard.
 
 from __future__ import annotations
 
+import functools
 import math
+from typing import Any
 
 import numpy as np
 
-__all__ = ["arc_free_distance", "forward_free_distance"]
+__all__ = ["FreeSpace", "arc_free_distance", "forward_free_distance"]
+
+
+def _as_points(points: Any) -> np.ndarray:
+    """``points`` as a float (N, 2) array (the array itself when it already is one)."""
+    if (
+        type(points) is np.ndarray
+        and points.dtype == np.float64
+        and points.ndim == 2
+        and points.shape[1] == 2
+    ):
+        return points
+    return np.asarray(points, dtype=float).reshape(-1, 2)
 
 
 def forward_free_distance(points: np.ndarray, *, half_width: float) -> float:
@@ -22,19 +36,24 @@ def forward_free_distance(points: np.ndarray, *, half_width: float) -> float:
     is ahead (no points, or none in the corridor); 0 if a point is already inside the
     disc. ``points`` is anything of N x 2 numbers (reshaped to (N, 2)).
     """
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    pts = _as_points(points)
     if pts.shape[0] == 0:
         return math.inf
     x, y = pts[:, 0], pts[:, 1]
     sel = (np.abs(y) < half_width) & (x > -half_width)
-    if not np.any(sel):
+    ys = y[sel]
+    if ys.shape[0] == 0:
         return math.inf
-    free = x[sel] - np.sqrt(half_width * half_width - y[sel] ** 2)
+    free = x[sel] - np.sqrt(half_width * half_width - ys * ys)
     return float(max(0.0, free.min()))
 
 
 def arc_free_distance(
-    points: np.ndarray, *, half_width: float, curvature: float, horizon: float,
+    points: np.ndarray,
+    *,
+    half_width: float,
+    curvature: float,
+    horizon: float,
     step: float = 0.02,
 ) -> float:
     """Distance [m] the disc of radius ``half_width`` [m] can travel on an arc, up to
@@ -46,14 +65,32 @@ def arc_free_distance(
     the first one whose disc holds a point (so a multiple of ``step``, 0 when the first
     sample is blocked), or ``horizon`` if nothing is touched within it.
     """
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    pts = _as_points(points)
     if pts.shape[0] == 0:
         return horizon
-    # Only points that could be reached within the horizon matter.
-    near = pts[np.hypot(pts[:, 0], pts[:, 1]) <= horizon + 2 * half_width]
+    return _arc_among(_reachable(pts, half_width, horizon), half_width, curvature, horizon, step)
+
+
+def _reachable(pts: np.ndarray, half_width: float, horizon: float) -> np.ndarray:
+    """The points (N, 2) [m] that could be reached within ``horizon`` [m]."""
+    return pts[np.hypot(pts[:, 0], pts[:, 1]) <= horizon + 2 * half_width]
+
+
+@functools.lru_cache(maxsize=16)
+def _samples(step: float, horizon: float) -> np.ndarray:
+    """Arc lengths [m] of the centre's samples (read-only; shared between calls)."""
+    s = np.arange(step, horizon + step / 2, step)
+    s.flags.writeable = False
+    return s
+
+
+def _arc_among(
+    near: np.ndarray, half_width: float, curvature: float, horizon: float, step: float
+) -> float:
+    """:func:`arc_free_distance` among ``near``, the points :func:`_reachable` keeps."""
     if near.shape[0] == 0:
         return horizon
-    s = np.arange(step, horizon + step / 2, step)
+    s = _samples(step, horizon)
     if abs(curvature) < 1e-6:
         cx, cy = s, np.zeros_like(s)
     else:
@@ -64,3 +101,37 @@ def arc_free_distance(
     if hit.size == 0:
         return horizon
     return float(s[hit[0]] - step)
+
+
+class FreeSpace:
+    """The free distances of the disc of radius ``half_width`` [m] among one fixed set of
+    ``points`` (N, 2) [m], for a caller that asks about the same points several times
+    (a range guard between two scans): what depends on the points alone (the forward
+    free distance, the points within reach of an arc) is computed once, on first use.
+    The results are those of :func:`forward_free_distance` and
+    :func:`arc_free_distance`. ``points`` must not be changed afterwards.
+    """
+
+    __slots__ = ("_forward", "_reach", "half_width", "points")
+
+    def __init__(self, points: np.ndarray, *, half_width: float) -> None:
+        self.points = _as_points(points)
+        self.half_width = half_width
+        self._forward: float | None = None
+        self._reach: dict[float, np.ndarray] = {}
+
+    def forward(self) -> float:
+        """:func:`forward_free_distance` of the points [m]."""
+        f = self._forward
+        if f is None:
+            f = self._forward = forward_free_distance(self.points, half_width=self.half_width)
+        return f
+
+    def arc(self, *, curvature: float, horizon: float, step: float = 0.02) -> float:
+        """:func:`arc_free_distance` of the points [m]."""
+        near = self._reach.get(horizon)
+        if near is None:
+            if self.points.shape[0] == 0:
+                return horizon
+            near = self._reach[horizon] = _reachable(self.points, self.half_width, horizon)
+        return _arc_among(near, self.half_width, curvature, horizon, step)

@@ -30,8 +30,7 @@ def world_to_cell(
     path.
     """
     if _scalars(x, y):
-        return (math.floor((x - origin[0]) / resolution),
-                math.floor((y - origin[1]) / resolution))
+        return (math.floor((x - origin[0]) / resolution), math.floor((y - origin[1]) / resolution))
     ix = np.floor((np.asarray(x, dtype=float) - origin[0]) / resolution)
     iy = np.floor((np.asarray(y, dtype=float) - origin[1]) / resolution)
     if ix.ndim == 0 and iy.ndim == 0:
@@ -47,8 +46,10 @@ def cell_to_world(
     Scalars (ints, numpy ints) give Python floats; arrays give float arrays.
     """
     if _scalars(ix, iy) or (np.ndim(ix) == 0 and np.ndim(iy) == 0):
-        return (float(origin[0] + (float(ix) + 0.5) * resolution),
-                float(origin[1] + (float(iy) + 0.5) * resolution))
+        return (
+            float(origin[0] + (float(ix) + 0.5) * resolution),
+            float(origin[1] + (float(iy) + 0.5) * resolution),
+        )
     x = origin[0] + (np.asarray(ix, dtype=float) + 0.5) * resolution
     y = origin[1] + (np.asarray(iy, dtype=float) + 0.5) * resolution
     return x, y

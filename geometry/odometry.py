@@ -48,8 +48,14 @@ def metres_per_count(*, wheel_diameter: float, gear_ratio: float, counts_per_rev
 
 
 def diff_drive_step(
-    x: float, y: float, theta: float, d_left: float, d_right: float, *,
-    wheel_base: float, rule: HeadingRule = HeadingRule.AFTER,
+    x: float,
+    y: float,
+    theta: float,
+    d_left: float,
+    d_right: float,
+    *,
+    wheel_base: float,
+    rule: HeadingRule = HeadingRule.AFTER,
 ) -> OdometryStep:
     """Advance the pose (x [m], y [m], theta [rad]) by wheel travels ``d_left`` and
     ``d_right`` [m] (positive: rolling forward) on a base of ``wheel_base`` [m], with
@@ -58,5 +64,6 @@ def diff_drive_step(
     dtheta = (d_right - d_left) / wheel_base
     after = theta + dtheta
     heading = after if rule is HeadingRule.AFTER else theta + 0.5 * dtheta
-    return OdometryStep(x + travel * math.cos(heading), y + travel * math.sin(heading), after,
-                        travel)
+    return OdometryStep(
+        x + travel * math.cos(heading), y + travel * math.sin(heading), after, travel
+    )

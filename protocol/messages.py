@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, TypeVar
 
 import msgpack
+import msgspec
 import numpy as np
 
 from protocol.errors import (
@@ -224,6 +225,13 @@ class Message:
     """Base of every message: validation on construction, ``encode`` and ``decode``."""
 
     __specs__: ClassVar[tuple[_Spec, ...]] = ()
+    __constrained__: ClassVar[tuple[_Spec, ...]] = ()
+    """The specs with a choice, bound or minimum length (checked after the types)."""
+    __fast__: ClassVar[Callable[[bytes], Any] | None] = None
+    """msgspec's decoder for the common case (see :meth:`decode`)."""
+    __field_names__: ClassVar[tuple[str, ...]] = ()
+    __float_fields__: ClassVar[tuple[int, ...]] = ()
+    """Indexes of the fields that hold floats, checked finite after msgspec."""
     __reliable__: ClassVar[bool] = False
     """True for messages that must never be dropped under congestion (plans, goals, events);
     sensor streams and commands are False: a stale one is worth less than the next."""
@@ -237,19 +245,22 @@ class Message:
             value = getattr(self, spec.name)
             if spec.required and value is None:
                 raise MissingField(cls_name, spec.name, "is required")
-            value = spec.check(value, cls_name, spec.name)
-            if value is not None:
-                if spec.choices is not None and value not in spec.choices:
-                    raise BadValue(
-                        cls_name, spec.name, f"{value!r} is not one of {list(spec.choices)}"
-                    )
-                if spec.minimum is not None or spec.above is not None:
-                    spec.check_lower(value, cls_name)
-                if spec.min_len is not None and len(value) < spec.min_len:
-                    raise LengthMismatch(
-                        cls_name, spec.name, f"needs at least {spec.min_len} elements"
-                    )
-            object.__setattr__(self, spec.name, value)
+            object.__setattr__(self, spec.name, spec.check(value, cls_name, spec.name))
+        self._check_constraints()
+
+    def _check_constraints(self) -> None:
+        """Everything beyond the fields' types: choices, bounds, lengths, orderings."""
+        cls_name = type(self).__name__
+        for spec in self.__constrained__:
+            value = getattr(self, spec.name)
+            if value is None:
+                continue
+            if spec.choices is not None and value not in spec.choices:
+                raise BadValue(cls_name, spec.name, f"{value!r} is not one of {list(spec.choices)}")
+            if spec.minimum is not None or spec.above is not None:
+                spec.check_lower(value, cls_name)
+            if spec.min_len is not None and len(value) < spec.min_len:
+                raise LengthMismatch(cls_name, spec.name, f"needs at least {spec.min_len} elements")
         for group in self.__same_length__:
             lengths = {n: len(getattr(self, n)) for n in group}
             if len(set(lengths.values())) > 1:
@@ -280,8 +291,9 @@ class Message:
         return {spec.name: _plain(getattr(self, spec.name)) for spec in self.__specs__}
 
     def encode(self) -> bytes:
-        """Serialise to msgpack bytes (a map with string keys)."""
-        return msgpack.packb(self.to_dict(), use_bin_type=True)
+        """Serialise to msgpack bytes (a map with string keys, tuples as arrays)."""
+        # The instance dict holds exactly the validated fields, in declaration order.
+        return _ENCODE(self.__dict__)
 
     @classmethod
     def from_dict(cls: type[M], data: Any) -> M:
@@ -303,6 +315,17 @@ class Message:
         name = cls.__name__
         if len(data) > max_size:
             raise PayloadTooLarge(name, f"payload of {len(data)} bytes exceeds {max_size}")
+        fast = cls.__fast__
+        if fast is not None:
+            msg = _decode_fast(cls, fast, data)
+            if msg is not None:
+                return msg
+        return cls._decode_checked(data)
+
+    @classmethod
+    def _decode_checked(cls: type[M], data: bytes) -> M:
+        """The reference decoder: every check in Python, errors naming the field."""
+        name = cls.__name__
         try:
             obj = msgpack.unpackb(data, raw=False, strict_map_key=True)
         except Exception as exc:  # msgpack raises several unrelated exception types
@@ -315,18 +338,81 @@ class Message:
             raise NotMsgpack(name, str(exc)) from None
 
 
+_ENCODE = msgspec.msgpack.Encoder().encode
+
+
+def _finite(value: Any) -> bool:
+    """Whether every number in a float, or a (nested) tuple of floats, is finite."""
+    if isinstance(value, float):
+        return value - value == 0.0
+    if isinstance(value, tuple):
+        if not value:
+            return True
+        if isinstance(value[0], float):
+            try:
+                total = sum(value)
+            except TypeError:
+                return all(_finite(v) for v in value)
+            # Finite elements can still overflow the sum to inf: then look at each.
+            return total - total == 0.0 or all(_finite(v) for v in value)
+        return all(_finite(v) for v in value)
+    return True
+
+
+def _decode_fast(cls: type[M], fast: Callable[[bytes], Any], data: bytes) -> M | None:
+    """Decode with msgspec, which checks the wire types in C; then the finiteness and the
+    constraints here. None hands the payload to :meth:`Message._decode_checked`, which
+    names the field that is wrong: the fast path only ever accepts, so both paths accept
+    exactly the same payloads (a test holds them to it)."""
+    try:
+        struct = fast(data)
+    except Exception:  # msgspec's ValidationError, DecodeError or OverflowError
+        return None
+    values = msgspec.structs.astuple(struct)
+    for i in cls.__float_fields__:
+        if not _finite(values[i]):
+            return None
+    msg = object.__new__(cls)
+    msg.__dict__.update(zip(cls.__field_names__, values, strict=True))
+    msg._check_constraints()
+    return msg
+
+
+def _wire_type(tp: Any) -> Any:
+    """The msgspec type that accepts what the validator for ``tp`` accepts from msgpack,
+    minus float32 ``bin`` arrays (those take the reference path)."""
+    if tp in (float, int, str, bool):
+        return tp
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        (inner,) = [a for a in args if a is not type(None)]
+        return _wire_type(inner) | None
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple[_wire_type(args[0]), ...]  # type: ignore[misc]
+        return tuple[tuple(_wire_type(a) for a in args)]  # type: ignore[misc]
+    raise TypeError(f"unsupported field type {tp}")
+
+
+def _has_float(tp: Any) -> bool:
+    return tp is float or any(_has_float(a) for a in typing.get_args(tp))
+
+
 def _plain(value: Any) -> Any:
     if isinstance(value, tuple):
         return [_plain(v) for v in value]
     return value
 
 
+@typing.dataclass_transform(frozen_default=True, field_specifiers=(field,))
 def message(cls: type[M]) -> type[M]:
     """Class decorator: make ``cls`` a frozen dataclass message and build its validators."""
     cls = dataclass(frozen=True)(cls)
     hints = typing.get_type_hints(cls)
     specs = []
-    for f in dataclasses.fields(cls):
+    # dataclass() above made cls a dataclass, but typeshed types its result as plain type[M]
+    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
         tp = hints[f.name]
         optional = typing.get_origin(tp) in (typing.Union, types.UnionType)
         has_default = f.default is not dataclasses.MISSING
@@ -352,6 +438,26 @@ def message(cls: type[M]) -> type[M]:
             )
         )
     cls.__specs__ = tuple(specs)
+    cls.__constrained__ = tuple(
+        s
+        for s in specs
+        if s.choices is not None
+        or s.minimum is not None
+        or s.above is not None
+        or s.min_len is not None
+    )
+    fields = dataclasses.fields(cls)  # type: ignore[arg-type]
+    wire: list[tuple[Any, ...]] = []
+    for f in fields:
+        tp = _wire_type(hints[f.name])
+        if f.default is not dataclasses.MISSING:
+            wire.append((f.name, tp, f.default))
+        else:
+            wire.append((f.name, tp))
+    struct = msgspec.defstruct(f"{cls.__name__}Wire", wire, kw_only=True)
+    cls.__fast__ = msgspec.msgpack.Decoder(struct).decode
+    cls.__field_names__ = tuple(f.name for f in fields)
+    cls.__float_fields__ = tuple(i for i, f in enumerate(fields) if _has_float(hints[f.name]))
     MESSAGE_TYPES[cls.__name__] = cls
     return cls
 

@@ -31,7 +31,13 @@ needs no locks. They run on whichever thread holds the node's dispatch lock:
   event-loop round trip. The policy is applied at drain time: a :class:`Latest` or
   :class:`DropOldest` input skips samples that newer ones have superseded while a handler
   ran; :class:`Fifo` handles every one.
-* *Queryables* are answered inline the same way, under the same lock.
+* A spec with ``inline=True`` skips the dispatch thread: the zenoh thread that brings a
+  sample takes the lock (without waiting) and drains the queue itself; a thread that
+  finds the lock taken leaves its sample to the holder, which drains it before releasing.
+  This saves a thread hand-off per sample, but zenoh delivers one subscription's samples
+  on one thread, so a slow handler then delays the next sample instead of letting the
+  policy skip it: only for nodes whose handlers are short.
+* *Queryables* are answered on zenoh's thread, under the same lock.
 * *Timers* (wall-clock periodic work, only the simulator's stepping) and *sim-time
   periodic work* run under the lock too: timers from the event loop, sim-time work right
   after the input whose stamp made it due.
@@ -60,6 +66,7 @@ import argparse
 import asyncio
 import collections
 import contextlib
+import functools
 import inspect
 import itertools
 import logging
@@ -70,7 +77,7 @@ import threading
 import time
 from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, TypeVar, cast
 
 from protocol import keys
 from protocol.bus import (
@@ -88,8 +95,21 @@ from protocol.errors import ProtocolError
 from protocol.messages import Fault, Message
 
 __all__ = [
-    "DropOldest", "Fifo", "Input", "Latest", "NodeSpec", "Out", "Output", "Periodic",
-    "Queryable", "Runner", "Timer", "add_bus_args", "run_node", "run_spec", "serve",
+    "DropOldest",
+    "Fifo",
+    "Input",
+    "Latest",
+    "NodeSpec",
+    "Out",
+    "Output",
+    "Periodic",
+    "Queryable",
+    "Runner",
+    "Timer",
+    "add_bus_args",
+    "run_node",
+    "run_spec",
+    "serve",
 ]
 
 log = logging.getLogger("protocol.node")
@@ -179,6 +199,10 @@ class NodeSpec:
     timers: Sequence[Timer] = ()
     safe: Callable[[float], Out] | None = None
     max_failures: int = 3
+    inline: bool = False
+    """Run the inputs' handlers on zenoh's own thread instead of the dispatch thread: no
+    thread hand-off per sample, for a node whose handlers are short next to the gap
+    between its inputs (RADIC's are tens of microseconds)."""
     start: Callable[[Bus], Awaitable[Out]] | None = None
     stop: Callable[[], None] | None = None
 
@@ -367,11 +391,23 @@ class Runner:
             self.faults += 1
             log.error(
                 "%s: %d handler failures in a row (last on %s: %s); sending the safe output",
-                self.spec.name, self._failing, what, exc,
+                self.spec.name,
+                self._failing,
+                what,
+                exc,
             )
-            outs.append((keys.faults(self.spec.robot), Fault(
-                t=t, component=self.spec.name, input=what, failures=self._failing,
-                reason=f"{type(exc).__name__}: {exc}"[:500])))
+            outs.append(
+                (
+                    keys.faults(self.spec.robot),
+                    Fault(
+                        t=t,
+                        component=self.spec.name,
+                        input=what,
+                        failures=self._failing,
+                        reason=f"{type(exc).__name__}: {exc}"[:500],
+                    ),
+                )
+            )
         for key, msg in outs:
             self.bus.publish(key, msg)
 
@@ -407,7 +443,8 @@ class Runner:
                         self._run(key, inp.on_invalid, key, exc)
                 continue
             try:
-                outs = await inp.handler(msg, self.bus)
+                handler = cast(Callable[[Any, Bus], Awaitable[Out]], inp.handler)
+                outs = await handler(msg, self.bus)
             except Exception as exc:
                 with self._lock:
                     self._failed(key, exc)
@@ -455,14 +492,17 @@ class Runner:
             for inp in spec.inputs:
                 if inp.on_loop:
                     self._undeclares.append(
-                        bus.listen(inp.key, lambda k, p, i=inp: self._offer_loop(i, k, p)))
-            if self._slots and bus.threaded:
+                        bus.listen(inp.key, functools.partial(self._offer_loop, inp))
+                    )
+            if self._slots and bus.threaded and not spec.inline:
                 self._thread = threading.Thread(
-                    target=self._dispatch, name=f"{spec.name}-dispatch", daemon=True)
+                    target=self._dispatch, name=f"{spec.name}-dispatch", daemon=True
+                )
                 self._thread.start()
             for slot in self._slots:
                 self._undeclares.append(
-                    bus.listen(slot.inp.key, lambda k, p, s=slot: self._offer(s, k, p)))
+                    bus.listen(slot.inp.key, functools.partial(self._offer, slot))
+                )
             bus.ready()
             if spec.start is not None:
                 tasks.append(asyncio.ensure_future(self._start(spec.start)))

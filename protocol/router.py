@@ -11,11 +11,15 @@ import asyncio
 import contextlib
 import signal
 import sys
+from typing import TYPE_CHECKING
 
 from protocol.bus import BusError, zenoh_config
 
+if TYPE_CHECKING:  # zenoh is imported lazily at run time (see open_router)
+    import zenoh
 
-def open_router(listen: list[str]) -> object:
+
+def open_router(listen: list[str]) -> zenoh.Session:
     """Open a zenoh session in router mode listening on ``listen`` endpoints."""
     import zenoh
 
@@ -61,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         with contextlib.suppress(KeyboardInterrupt):
             asyncio.run(_wait_for_signal())
     finally:
-        router.close()  # type: ignore[attr-defined]
+        router.close()
     return 0
 
 

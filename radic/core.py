@@ -90,7 +90,11 @@ class Condition(Protocol):
     ``name`` labels why a goal was removed (e.g. ``"within"``, ``"timeout"``).
     """
 
-    name: str
+    @property
+    def name(self) -> str:
+        """Why a goal was removed when this condition held; read-only, so frozen
+        dataclasses (whose fields are read-only to type checkers) satisfy the protocol."""
+        ...
 
     def __call__(self, goal: Goal[Any], state: Any) -> bool:
         """True when this condition of ``goal`` holds in ``state`` (the goal is met)."""
@@ -159,7 +163,9 @@ class GoalMemory:
 
     def active(self) -> list[Goal[Any]]:
         """Goals with B_G empty, in M's order."""
-        return sorted(self._active, key=lambda g: g.seq)
+        if len(self._active) < 2:
+            return list(self._active)
+        return sorted(self._active, key=_seq)
 
     def extend(self, goals: Iterable[Goal[Any]]) -> None:
         """M <- M + goals. Each goal's ``blocked_by`` must already be set and refer to
@@ -333,6 +339,11 @@ class Adapter(Protocol):
         ...
 
 
+def _seq(goal: Goal[Any]) -> int:
+    """A goal's position in M (the sort key of M's order)."""
+    return goal.seq
+
+
 class Radic:
     """updateRADIC with its static memory (M, currentState, oldState).
 
@@ -363,7 +374,11 @@ class Radic:
         state = self.current_state
         action = ad.default_action(r_out)
         for g in self._visit(g_strat.evaluate_blocked):
-            held = next((c for c in g.conditions if c(g, state)), None)
+            held = None
+            for c in g.conditions:
+                if c(g, state):
+                    held = c
+                    break
             if held is not None:
                 self._newly_active.extend(self.memory.remove(g))
                 removed.append(Removal(g, held))
@@ -376,23 +391,26 @@ class Radic:
 
     def _visit(self, evaluate_blocked: bool) -> Iterator[Goal[Any]]:
         """Goals the loop visits, in M's order (see the module docstring)."""
-        self._newly_active: list[Goal[Any]] = []
+        newly: list[Goal[Any]] = []
+        self._newly_active = newly
+        memory = self.memory
         if evaluate_blocked:
-            for g in self.memory:
-                if g in self.memory:
+            for g in memory:
+                if g in memory:
                     yield g
             return
-        heap = [(g.seq, g) for g in self.memory.active()]
-        heapq.heapify(heap)
+        # active() is in M's order, so already a heap on seq (seqs are unique)
+        heap = [(g.seq, g) for g in memory.active()]
         seen: set[Goal[Any]] = set()
-        while heap or self._newly_active:
-            for g in self._newly_active:
-                heapq.heappush(heap, (g.seq, g))
-            self._newly_active.clear()
+        while True:
+            if newly:
+                for g in newly:
+                    heapq.heappush(heap, (g.seq, g))
+                newly.clear()
             if not heap:
                 break
             _, g = heapq.heappop(heap)
-            if g in seen or g not in self.memory:
+            if g in seen or g not in memory:
                 continue
             seen.add(g)
             yield g

@@ -56,15 +56,20 @@ class WheelGeometry:
     @property
     def c_m_left(self) -> float:
         """c_mL = pi D_L / (n_L C_e) [m per count]."""
-        return metres_per_count(wheel_diameter=self.wheel_diameter_left,
-                                gear_ratio=self.gear_ratio_left, counts_per_rev=self.counts_per_rev)
+        return metres_per_count(
+            wheel_diameter=self.wheel_diameter_left,
+            gear_ratio=self.gear_ratio_left,
+            counts_per_rev=self.counts_per_rev,
+        )
 
     @property
     def c_m_right(self) -> float:
         """c_mR = pi D_R / (n_R C_e) [m per count]."""
-        return metres_per_count(wheel_diameter=self.wheel_diameter_right,
-                                gear_ratio=self.gear_ratio_right,
-                                counts_per_rev=self.counts_per_rev)
+        return metres_per_count(
+            wheel_diameter=self.wheel_diameter_right,
+            gear_ratio=self.gear_ratio_right,
+            counts_per_rev=self.counts_per_rev,
+        )
 
     def to_dict(self) -> dict[str, float]:
         """Plain dict; round-trips through :meth:`from_dict`."""
@@ -146,8 +151,9 @@ class DeadReckoning:
         if dt < 0 or abs(du_l) > limit or abs(du_r) > limit:
             self.rejected += 1
             self.last_rejection = (
-                f"encoders at t={t:.3f} s: time went back" if dt < 0 else
-                f"encoders at t={t:.3f} s: {max(abs(du_l), abs(du_r)):.3g} m of wheel travel "
+                f"encoders at t={t:.3f} s: time went back"
+                if dt < 0
+                else f"encoders at t={t:.3f} s: {max(abs(du_l), abs(du_r)):.3g} m of wheel travel "
                 f"in {dt:.3f} s exceeds {self.max_wheel_speed:g} m/s"
             )
             return self.pose

@@ -137,6 +137,7 @@ single 3 m leg instead: obstruct 3.51 / 73 and 3.62 / 22, tangent 3.22 / 65 and
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
@@ -145,7 +146,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from geometry.angles import wrap_angle
-from geometry.free_space import arc_free_distance, forward_free_distance
+from geometry.free_space import FreeSpace
 from radic.core import Goal, GoalStrategy, OrderedBlocking, Radic
 from radic.dead_reckoning import DeadReckoning, OdomPose, WheelGeometry
 from radic.floating import floating_sequence
@@ -172,6 +173,7 @@ __all__ = [
     "sonar_points",
     "to_cmd",
 ]
+
 
 @dataclass(frozen=True)
 class NavConfig:
@@ -272,18 +274,40 @@ class NavConfig:
 # --- range points (the guard's input; its free distances are geometry.free_space) --
 
 
-def scan_points(ranges: Sequence[float] | np.ndarray, angle_min: float, angle_increment: float,
-                range_max: float) -> np.ndarray:
+def scan_points(
+    ranges: Sequence[float] | np.ndarray, angle_min: float, angle_increment: float, range_max: float
+) -> np.ndarray:
     """Laser returns (range < ``range_max`` [m]) -> points (N, 2) [m, base frame]."""
     r = np.asarray(ranges, dtype=float)
-    a = angle_min + angle_increment * np.arange(r.size)
+    cos_a, sin_a = _beam_directions(angle_min, angle_increment, r.size)
     keep = np.isfinite(r) & (r < range_max)
-    return np.column_stack((r[keep] * np.cos(a[keep]), r[keep] * np.sin(a[keep])))
+    r = r[keep]
+    out = np.empty((r.shape[0], 2))
+    np.multiply(r, cos_a[keep], out=out[:, 0])
+    np.multiply(r, sin_a[keep], out=out[:, 1])
+    return out
 
 
-def sonar_points(angles: Sequence[float] | np.ndarray, ranges: Sequence[float] | np.ndarray,
-                 fov: float, range_max: float,
-                 cone_samples: int = 3) -> np.ndarray:
+@functools.lru_cache(maxsize=8)
+def _beam_directions(
+    angle_min: float, angle_increment: float, n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(cos, sin) of the angles of a scan's ``n`` beams (read-only; a laser's geometry
+    does not change between scans, so they are computed once)."""
+    a = angle_min + angle_increment * np.arange(n)
+    cos_a, sin_a = np.cos(a), np.sin(a)
+    cos_a.flags.writeable = False
+    sin_a.flags.writeable = False
+    return cos_a, sin_a
+
+
+def sonar_points(
+    angles: Sequence[float] | np.ndarray,
+    ranges: Sequence[float] | np.ndarray,
+    fov: float,
+    range_max: float,
+    cone_samples: int = 3,
+) -> np.ndarray:
     """Sonar echoes (range < ``range_max`` [m]) -> points (N, 2) [m, base frame], each
     spread over ``cone_samples`` points across its cone ``fov`` [rad] (a sonar does not
     say where in its cone the echo came from)."""
@@ -502,7 +526,13 @@ class NavigationAdapter:
             for p in seq:
                 ox, oy = self.map_to_odom(p.x, p.y)
                 value = NavPoint(
-                    p.kind, d_goals.plan_id, p.index, ox, oy, d_goals.speed, f=p.f,
+                    p.kind,
+                    d_goals.plan_id,
+                    p.index,
+                    ox,
+                    oy,
+                    d_goals.speed,
+                    f=p.f,
                     placed=p.kind != "outgoing2",
                 )
                 if cfg.floating_points and cfg.floating_lookahead > 0.0:
@@ -522,8 +552,11 @@ class NavigationAdapter:
                 self._last_repulsor = (state.x, state.y)
                 value = NavPoint("repulsor", -1, -1, state.x, state.y, 0.0, born_t=state.t)
                 out.append(
-                    Goal(value, (Decayed(cfg.avoid_past_decay, cfg.avoid_past_min_strength),),
-                         ordered=False)
+                    Goal(
+                        value,
+                        (Decayed(cfg.avoid_past_decay, cfg.avoid_past_min_strength),),
+                        ordered=False,
+                    )
                 )
         return out
 
@@ -598,11 +631,23 @@ class NavigationAdapter:
                 p.sry = -s * dx + c * dy
             pts = getattr(s_change, "goal_points", None)
             cfg = self.config
-            if (goal.active and p.kind != "repulsor" and pts is not None
-                    and cfg.goal_clearance > 0.0 and p.moved < cfg.goal_max_move):
-                rx, ry = clear_of(p.rx, p.ry, pts, cfg.goal_blocked, cfg.goal_clearance,
-                                  cfg.goal_max_move - p.moved, fov=s_change.goal_fov,
-                                  occluders=s_change.points)
+            if (
+                goal.active
+                and p.kind != "repulsor"
+                and pts is not None
+                and cfg.goal_clearance > 0.0
+                and p.moved < cfg.goal_max_move
+            ):
+                rx, ry = clear_of(
+                    p.rx,
+                    p.ry,
+                    pts,
+                    cfg.goal_blocked,
+                    cfg.goal_clearance,
+                    cfg.goal_max_move - p.moved,
+                    fov=s_change.goal_fov,
+                    occluders=s_change.points,
+                )
                 if (rx, ry) != (p.rx, p.ry):
                     p.moved += math.hypot(rx - p.rx, ry - p.ry)
                     p.rx, p.ry = rx, ry
@@ -620,8 +665,9 @@ class NavigationAdapter:
             if not self.pursuing or d <= 1e-9 or d >= cfg.avoid_past_radius:
                 return action
             k = -cfg.avoid_past_gain * p.strength * (1.0 - d / cfg.avoid_past_radius) / d
-            return NavAction(action.v_r, action.w_r, action.x + k * p.rx, action.y + k * p.ry,
-                             action.speed, True)
+            return NavAction(
+                action.v_r, action.w_r, action.x + k * p.rx, action.y + k * p.ry, action.speed, True
+            )
         if d <= 1e-9:
             return NavAction(action.v_r, action.w_r, action.x, action.y, p.speed, True)
         tx, ty = p.rx, p.ry
@@ -632,8 +678,7 @@ class NavigationAdapter:
                 tx, ty, d = p.rx, p.ry, math.hypot(p.rx, p.ry)
         k = cfg.goal_gain / d
         speed = p.speed if action.speed is None else min(action.speed, p.speed)
-        return NavAction(action.v_r, action.w_r, action.x + k * tx, action.y + k * ty,
-                         speed, True)
+        return NavAction(action.v_r, action.w_r, action.x + k * tx, action.y + k * ty, speed, True)
 
 
 def to_cmd(
@@ -662,9 +707,7 @@ def to_cmd(
     return min(v, speed), w
 
 
-def carrot(
-    sx: float, sy: float, gx: float, gy: float, lookahead: float
-) -> tuple[float, float]:
+def carrot(sx: float, sy: float, gx: float, gy: float, lookahead: float) -> tuple[float, float]:
     """The point [m, robot frame] the robot (at the origin) is pulled towards on the
     segment from S = (sx, sy) to G = (gx, gy): ``lookahead`` [m] beyond the robot's
     projection onto the segment, G itself once that passes G. Its bearing corrects
@@ -687,8 +730,13 @@ CLEAR_STEP = 0.05
 
 
 def clear_of(
-    x: float, y: float, points: np.ndarray, trigger: float, clearance: float,
-    max_move: float, fov: tuple[float, float] = (-math.pi, math.pi),
+    x: float,
+    y: float,
+    points: np.ndarray,
+    trigger: float,
+    clearance: float,
+    max_move: float,
+    fov: tuple[float, float] = (-math.pi, math.pi),
     occluders: np.ndarray | None = None,
 ) -> tuple[float, float]:
     """A goal at (x, y) [m, robot frame: the robot at the origin] moved clear of
@@ -701,6 +749,13 @@ def clear_of(
     sensors) near the line of sight before it (unseen space may be inside an
     obstacle).
     Unchanged when not blocked or when no such position exists."""
+    if points.shape[0] == 0:
+        return x, y
+    # Fast exit when every point is clearly farther than ``trigger``: the squared
+    # distances, with a margin far above their rounding, bound the exact test below.
+    dx, dy = points[:, 0] - x, points[:, 1] - y
+    if (dx * dx + dy * dy).min() >= (trigger * (1.0 + 1e-9)) ** 2:
+        return x, y
     reach = clearance + max_move
     near = points[(np.abs(points[:, 0] - x) < reach) & (np.abs(points[:, 1] - y) < reach)]
     if near.shape[0] == 0:
@@ -731,15 +786,31 @@ def clear_of(
     return x, y
 
 
+def _space(points: np.ndarray, config: NavConfig, space: FreeSpace | None) -> FreeSpace:
+    """``space`` when it holds ``points`` for the guard's half-width, else a new one."""
+    if (
+        space is not None
+        and space.points is points
+        and (space.half_width == config.guard_half_width)
+    ):
+        return space
+    return FreeSpace(points, half_width=config.guard_half_width)
+
+
 def free_ratio(
-    points: np.ndarray, config: NavConfig, goal: tuple[float, float] | None = None
+    points: np.ndarray,
+    config: NavConfig,
+    goal: tuple[float, float] | None = None,
+    *,
+    space: FreeSpace | None = None,
 ) -> float:
     """q = clip((f - stop)/(slow - stop), guard_min_ratio, 1) [1] for the free distance
     f [m] straight ahead among ``points`` (N, 2) [m, base frame]; 1 when the active
     ``goal`` (robot-relative, [m]) lies ahead and nearer than f (the obstacle is beyond
-    it, not in the way)."""
+    it, not in the way). ``space``: the :class:`~geometry.free_space.FreeSpace` of
+    ``points`` (its results are reused), if the caller keeps one."""
     cfg = config
-    f = forward_free_distance(points, half_width=cfg.guard_half_width)
+    f = _space(points, cfg, space).forward()
     if goal is not None and goal[0] > 0.0 and math.hypot(goal[0], goal[1]) <= f:
         return 1.0
     q = (f - cfg.guard_stop) / (cfg.guard_slow - cfg.guard_stop)
@@ -747,7 +818,13 @@ def free_ratio(
 
 
 def guard_speed(
-    v: float, w: float, points: np.ndarray, config: NavConfig, speed: float
+    v: float,
+    w: float,
+    points: np.ndarray,
+    config: NavConfig,
+    speed: float,
+    *,
+    space: FreeSpace | None = None,
 ) -> float:
     """v [m/s] capped by the free distance f [m] of the commanded arc (v, w).
 
@@ -755,19 +832,23 @@ def guard_speed(
     of the distance the disc of radius ``guard_half_width`` can drive straight ahead
     and along the arc of curvature w/v (up to ``guard_slow``), among ``points`` (N, 2)
     [m, base frame]; v <= speed·clip((f - stop)/(slow - stop), 0, 1) and
-    v <= sqrt(2·decel·(f - stop)).
+    v <= sqrt(2·decel·(f - stop)). ``space``: as for :func:`free_ratio`.
     """
     if v <= 0.0 or points.shape[0] == 0:
         return v
     cfg = config
-    free = forward_free_distance(points, half_width=cfg.guard_half_width)
+    fs = _space(points, cfg, space)
+    free = fs.forward()
     if abs(w) > 1e-6:
-        free = min(free, arc_free_distance(points, half_width=cfg.guard_half_width,
-                                           curvature=w / v, horizon=cfg.guard_slow))
+        free = min(free, fs.arc(curvature=w / v, horizon=cfg.guard_slow))
     room = free - cfg.guard_stop
     scale = room / (cfg.guard_slow - cfg.guard_stop)
-    return min(v, speed, cfg.guard_max_speed * max(0.0, min(1.0, scale)),
-               math.sqrt(2.0 * cfg.guard_decel * max(0.0, room)))
+    return min(
+        v,
+        speed,
+        cfg.guard_max_speed * max(0.0, min(1.0, scale)),
+        math.sqrt(2.0 * cfg.guard_decel * max(0.0, room)),
+    )
 
 
 GUARD_BLEND = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -776,7 +857,13 @@ GUARD_BLEND = (0.0, 0.25, 0.5, 0.75, 1.0)
 
 
 def guarded_cmd(
-    v: float, w: float, w_r: float, points: np.ndarray, config: NavConfig
+    v: float,
+    w: float,
+    w_r: float,
+    points: np.ndarray,
+    config: NavConfig,
+    *,
+    space: FreeSpace | None = None,
 ) -> tuple[float, float]:
     """The commanded (v [m/s], w [rad/s]) under the range guard.
 
@@ -784,12 +871,13 @@ def guarded_cmd(
     towards the reactive layer's w_r, which turns away from what it avoids) and
     returns the first whose arc the guard lets run at half of v or more; otherwise
     the one the guard lets run fastest (possibly v = 0: turning in place sweeps
-    nothing).
+    nothing). ``space``: as for :func:`free_ratio`.
     """
     best = (-1.0, 0.0, w)
+    space = _space(points, config, space)
     for k in GUARD_BLEND:
         wc = w + k * (w_r - w)
-        vc = guard_speed(v, wc, points, config, v)
+        vc = guard_speed(v, wc, points, config, v, space=space)
         if vc >= 0.5 * v:
             return vc, wc
         if vc > best[0]:
@@ -829,6 +917,13 @@ class NavigationRadic:
         self._v_r_max = 0.0
         self._ranges: dict[str, tuple[float, np.ndarray]] = {}
         self._fov: dict[str, tuple[float, float]] = {}
+        # _fresh_points' last answer, reused while the same readings are fresh: (the
+        # readings' point arrays, the answer, the FreeSpace of all fresh points)
+        self._fresh_cache: tuple[tuple[np.ndarray, ...], Any, FreeSpace | None] = (
+            (),
+            (None, None, (-math.pi, math.pi)),
+            None,
+        )
         self.updates = 0
 
     # inputs
@@ -837,12 +932,16 @@ class NavigationRadic:
         return self.odom.update(t, left, right)
 
     def on_ranges(
-        self, t: float, source: str, points: np.ndarray,
+        self,
+        t: float,
+        source: str,
+        points: np.ndarray,
         fov: tuple[float, float] = (-math.pi, math.pi),
     ) -> None:
         """Feed obstacle points (N, 2) [m, base frame] from range sensor ``source``
-        (e.g. "laser", "sonar") at sim time t [s] (S-change, exteroceptive)."""
-        self._ranges[source] = (t, np.asarray(points, dtype=float).reshape(-1, 2))
+        (e.g. "laser", "sonar") at sim time t [s] (S-change, exteroceptive). The
+        points are copied: results derived from them are kept until new ones arrive."""
+        self._ranges[source] = (t, np.array(points, dtype=float).reshape(-1, 2))
         self._fov[source] = fov
 
     def forget_ranges(self, source: str) -> None:
@@ -855,8 +954,29 @@ class NavigationRadic:
     ) -> tuple[np.ndarray | None, np.ndarray | None, tuple[float, float]]:
         """(all fresh range points, the laser's if fresh else the sonar's, the field of
         view of the latter)."""
-        fresh = {k: p for k, (tp, p) in self._ranges.items()
-                 if t - tp <= self.config.guard_max_age}
+        max_age = self.config.guard_max_age
+        key = [p for tp, p in self._ranges.values() if t - tp <= max_age]
+        cached_key, cached, _ = self._fresh_cache
+        if len(key) == len(cached_key):
+            for a, b in zip(key, cached_key, strict=True):
+                if a is not b:
+                    break
+            else:
+                # The same readings (arrays are replaced, never changed, on arrival):
+                # the same answer. Sources and fov change only with a reading.
+                return cached
+        fresh = {k: p for k, (tp, p) in self._ranges.items() if t - tp <= max_age}
+        out = self._collect_fresh(fresh)
+        space = (
+            None if out[0] is None else FreeSpace(out[0], half_width=self.config.guard_half_width)
+        )
+        self._fresh_cache = (tuple(key), out, space)
+        return out
+
+    def _collect_fresh(
+        self, fresh: dict[str, np.ndarray]
+    ) -> tuple[np.ndarray | None, np.ndarray | None, tuple[float, float]]:
+        """:meth:`_fresh_points` for the fresh readings ``fresh`` (source -> points)."""
         if not fresh:
             return None, None, (-math.pi, math.pi)
         vals = list(fresh.values())
@@ -913,8 +1033,15 @@ class NavigationRadic:
             # two plans before one update: queue both, in order, under the newer id
             pts = (*old.points, *pts)
         elif old is not None:
-            events.append(NavEvent(t, old.plan_id, "rejected", None,
-                                   f"superseded by plan {plan_id} before it started"))
+            events.append(
+                NavEvent(
+                    t,
+                    old.plan_id,
+                    "rejected",
+                    None,
+                    f"superseded by plan {plan_id} before it started",
+                )
+            )
         self._pending = NavPlan(plan_id, pts, s)
         return events
 
@@ -939,7 +1066,8 @@ class NavigationRadic:
         self.adapter.pursuing = self._have_plan
         if v > self._v_r_max:
             self._v_r_max = v
-        q = 1.0 if pts is None else free_ratio(pts, self.config, self._goal_ahead())
+        space = self._fresh_cache[2] if pts is not None else None
+        q = 1.0 if pts is None else free_ratio(pts, self.config, self._goal_ahead(), space=space)
         action = self.core.update((v, w, self._v_r_max, q), sense, d_goals, self.strategy)
         self.updates += 1
         for r in self.core.removed:
@@ -962,7 +1090,7 @@ class NavigationRadic:
         ratio = v / self._v_r_max if self._v_r_max > 0 else 1.0
         cmd_v, cmd_w = to_cmd(action, self.config, ratio)
         if action.steered and cmd_v > 0.0 and pts is not None:
-            cmd_v, cmd_w = guarded_cmd(cmd_v, cmd_w, w, pts, self.config)
+            cmd_v, cmd_w = guarded_cmd(cmd_v, cmd_w, w, pts, self.config, space=space)
         return cmd_v, cmd_w, events
 
     # outputs

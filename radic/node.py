@@ -102,11 +102,17 @@ class RadicNode:
         self._odom_log = RateLimitedLog(log)
         self.errors = 0  # messages whose handling raised (logged, then skipped)
         self.nav = NavigationRadic(config=nav_config, geometry=geometry, start_pose=start_pose)
-        self.compass = CompassRadic(geometry=geometry, start_theta=start_pose[2],
-                                    odom=self.nav.odom)
+        self.compass = CompassRadic(
+            geometry=geometry, start_theta=start_pose[2], odom=self.nav.odom
+        )
         self.field = (
-            FieldRadic(geometry=geometry, start_pose=start_pose, points=field_points,
-                       falloff=self.cfg.field_falloff, odom=self.nav.odom)
+            FieldRadic(
+                geometry=geometry,
+                start_pose=start_pose,
+                points=field_points,
+                falloff=self.cfg.field_falloff,
+                odom=self.nav.odom,
+            )
             if field_points
             else None
         )
@@ -133,8 +139,14 @@ class RadicNode:
         out: Out = []
         for e in events:
             log.info("event %s plan=%d index=%s %s", e.kind, e.plan_id, e.index, e.reason)
-            out.append((self.k_events, RadicEvent(t=e.t, plan_id=e.plan_id, kind=e.kind,
-                                                  index=e.index, reason=e.reason)))
+            out.append(
+                (
+                    self.k_events,
+                    RadicEvent(
+                        t=e.t, plan_id=e.plan_id, kind=e.kind, index=e.index, reason=e.reason
+                    ),
+                )
+            )
         return out
 
     def status(self, t: float) -> RadicStatus:
@@ -173,8 +185,9 @@ class RadicNode:
             if self.field is not None and self.listening(self.k_field):
                 f = self.field.read(t)
                 if f.distance is not None:
-                    out.append((self.k_field, FieldStrength(t=t, strength=f.strength,
-                                                            distance=f.distance)))
+                    out.append(
+                        (self.k_field, FieldStrength(t=t, strength=f.strength, distance=f.distance))
+                    )
         return out
 
     def on_reactive(self, msg: CmdVel) -> Out:
@@ -194,9 +207,12 @@ class RadicNode:
         """A laser scan: obstacle points for the range guard (S-change)."""
         self._laser_t = msg.t
         fov = (msg.angle_min, msg.angle_min + msg.angle_increment * (len(msg.ranges) - 1))
-        self.nav.on_ranges(msg.t, "laser", scan_points(msg.ranges, msg.angle_min,
-                                                       msg.angle_increment, msg.range_max),
-                           fov)
+        self.nav.on_ranges(
+            msg.t,
+            "laser",
+            scan_points(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_max),
+            fov,
+        )
         return []
 
     def on_sonar(self, msg: Sonar) -> Out:
@@ -206,15 +222,17 @@ class RadicNode:
         if self._laser_t is not None and msg.t - self._laser_t <= self.nav.config.guard_max_age:
             self.sonar_skipped += 1
             return []
-        self.nav.on_ranges(msg.t, "sonar", sonar_points(msg.angles, msg.ranges, msg.fov,
-                                                        msg.range_max))
+        self.nav.on_ranges(
+            msg.t, "sonar", sonar_points(msg.angles, msg.ranges, msg.fov, msg.range_max)
+        )
         return []
 
     def on_plan(self, msg: Plan) -> Out:
         """Validate and queue a plan; a rejected plan yields a ``rejected`` event."""
         self.last_t = max(self.last_t, msg.t)
-        events = self.nav.submit_plan(t=msg.t, plan_id=msg.plan_id, points=msg.points,
-                                      speed=msg.speed, frame=msg.frame)
+        events = self.nav.submit_plan(
+            t=msg.t, plan_id=msg.plan_id, points=msg.points, speed=msg.speed, frame=msg.frame
+        )
         if events:
             log.warning("plan %d rejected: %s", msg.plan_id, events[0].reason)
         else:
@@ -231,8 +249,9 @@ class RadicNode:
         not be read, so the event carries -1; it is stamped with the last sim time seen."""
         reason = f"malformed plan refused by the codec: {error}"
         log.warning("%s", reason)
-        return [(self.k_events, RadicEvent(t=self.last_t, plan_id=-1, kind="rejected",
-                                           reason=reason))]
+        return [
+            (self.k_events, RadicEvent(t=self.last_t, plan_id=-1, kind="rejected", reason=reason))
+        ]
 
     def pose(self, payload: bytes | None = None) -> Pose:
         """Reply to a pose query: the dead-reckoned pose in the map frame."""
@@ -249,8 +268,9 @@ def _floats(text: str, n: tuple[int, ...], what: str) -> tuple[float, ...]:
     except ValueError:
         raise argparse.ArgumentTypeError(f"{what}: expected numbers separated by commas") from None
     if len(vals) not in n or not all(math.isfinite(v) for v in vals):
-        raise argparse.ArgumentTypeError(f"{what}: expected {' or '.join(map(str, n))} "
-                                         "finite numbers")
+        raise argparse.ArgumentTypeError(
+            f"{what}: expected {' or '.join(map(str, n))} finite numbers"
+        )
     return vals
 
 
@@ -273,10 +293,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s = p.add_argument_group("scenario")
     s.add_argument("--scenario", help="scenario name or TOML path (start pose, geometry, task)")
-    s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="scenario override, repeatable (e.g. speed=0.05)")
-    s.add_argument("--start", type=_pose_arg, metavar="X,Y,THETA",
-                   help="start pose in the map frame [m, m, rad] (default: scenario, else 0,0,0)")
+    s.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="scenario override, repeatable (e.g. speed=0.05)",
+    )
+    s.add_argument(
+        "--start",
+        type=_pose_arg,
+        metavar="X,Y,THETA",
+        help="start pose in the map frame [m, m, rad] (default: scenario, else 0,0,0)",
+    )
     g = p.add_argument_group("robot geometry (default: scenario, else Pioneer-like)")
     g.add_argument("--wheel-diameter", type=float, metavar="M", help="wheel diameter [m]")
     g.add_argument("--wheel-base", type=float, metavar="M", help="wheel base d [m]")
@@ -285,34 +314,72 @@ def build_parser() -> argparse.ArgumentParser:
     n = p.add_argument_group("navigation (default: scenario task, else NavConfig)")
     n.add_argument("--speed", type=float, help="speed limit when a plan has none [m/s]")
     n.add_argument("--epsilon", type=float, help="within(eps) radius [m]")
-    n.add_argument("--floating-points", action=argparse.BooleanOptionalAction, default=None,
-                   help="§4.3.3 floating points")
+    n.add_argument(
+        "--floating-points",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="§4.3.3 floating points",
+    )
     n.add_argument("--floating-epsilon", type=float, help="eps' for floating points [m]")
-    n.add_argument("--floating-lookahead", type=float, metavar="M",
-                   help="pure-pursuit carrot distance along the leg while floating points "
-                   "are on [m]; 0 = no carrot")
-    n.add_argument("--floating-type2", action=argparse.BooleanOptionalAction, default=None,
-                   help="also create type-2 outgoing points at sharp turns")
+    n.add_argument(
+        "--floating-lookahead",
+        type=float,
+        metavar="M",
+        help="pure-pursuit carrot distance along the leg while floating points "
+        "are on [m]; 0 = no carrot",
+    )
+    n.add_argument(
+        "--floating-type2",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="also create type-2 outgoing points at sharp turns",
+    )
     n.add_argument("--goal-timeout", type=float, help="per-goal timeout [s sim time]; 0 = off")
-    n.add_argument("--avoid-past", action=argparse.BooleanOptionalAction, default=None,
-                   help="§4.3.2 avoid-past repulsors")
-    n.add_argument("--append-plans", action="store_true",
-                   help="queue a new plan behind the current one instead of replacing it")
+    n.add_argument(
+        "--avoid-past",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="§4.3.2 avoid-past repulsors",
+    )
+    n.add_argument(
+        "--append-plans",
+        action="store_true",
+        help="queue a new plan behind the current one instead of replacing it",
+    )
     n.add_argument("--max-plan-points", type=int, help="reject larger plans")
     n.add_argument("--goal-gain", type=float, help="attraction length vs the reactive vector")
-    n.add_argument("--range-guard", action=argparse.BooleanOptionalAction, default=None,
-                   help="use scan/sonar: cap RADIC's arc by the reactive governor's rule "
-                   "and weight the reactive vector by the free distance (default on)")
-    n.add_argument("--goal-clearance", type=float, metavar="M",
-                   help="move blocked goals this far clear of sensed obstacles [m]; 0 = off")
+    n.add_argument(
+        "--range-guard",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="use scan/sonar: cap RADIC's arc by the reactive governor's rule "
+        "and weight the reactive vector by the free distance (default on)",
+    )
+    n.add_argument(
+        "--goal-clearance",
+        type=float,
+        metavar="M",
+        help="move blocked goals this far clear of sensed obstacles [m]; 0 = off",
+    )
     o = p.add_argument_group("outputs")
-    o.add_argument("--silence-timeout", type=float, default=0.5,
-                   help="publish a stop after this much reactive silence [s sim time]")
+    o.add_argument(
+        "--silence-timeout",
+        type=float,
+        default=0.5,
+        help="publish a stop after this much reactive silence [s sim time]",
+    )
     o.add_argument("--status-period", type=float, default=0.5, help="status period [s sim]")
-    o.add_argument("--sensor-period", type=float, default=0.1,
-                   help="compass/field period [s sim time]")
-    o.add_argument("--field", type=_field_arg, action="append", default=[],
-                   metavar="X,Y[,STRENGTH]", help="a §5.4 field-strength point (repeatable)")
+    o.add_argument(
+        "--sensor-period", type=float, default=0.1, help="compass/field period [s sim time]"
+    )
+    o.add_argument(
+        "--field",
+        type=_field_arg,
+        action="append",
+        default=[],
+        metavar="X,Y[,STRENGTH]",
+        help="a §5.4 field-strength point (repeatable)",
+    )
     o.add_argument("--field-falloff", type=float, default=0.5, help="strength lost per m [1/m]")
     add_bus_args(p)
     return p
@@ -333,23 +400,41 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
         robot = next((r for r in sc.robots if r.id == args.robot), None)
         if robot is None:
             raise ValueError(f"scenario {sc.path}: no robot with id {args.robot!r}")
-        start = tuple(robot.start)  # type: ignore[assignment]
+        start = robot.start
         params = robot.params.to_dict()
         task = sc.task
-        nav.update(speed=task.speed, epsilon=task.epsilon, floating_points=task.floating_points,
-                   goal_timeout=task.goal_timeout, avoid_past=task.avoid_past)
+        nav.update(
+            speed=task.speed,
+            epsilon=task.epsilon,
+            floating_points=task.floating_points,
+            goal_timeout=task.goal_timeout,
+            avoid_past=task.avoid_past,
+        )
     elif args.set:
         raise ValueError("--set needs --scenario")
     if args.start is not None:
         start = args.start
-    for flag, key in (("wheel_diameter", "wheel_diameter"), ("wheel_base", "wheel_base"),
-                      ("counts_per_rev", "counts_per_rev"), ("gear_ratio", "gear_ratio")):
+    for flag, key in (
+        ("wheel_diameter", "wheel_diameter"),
+        ("wheel_base", "wheel_base"),
+        ("counts_per_rev", "counts_per_rev"),
+        ("gear_ratio", "gear_ratio"),
+    ):
         if getattr(args, flag) is not None:
             params[key] = getattr(args, flag)
-    for flag in ("speed", "epsilon", "floating_points", "floating_epsilon", "floating_type2",
-                 "floating_lookahead",
-                 "avoid_past",
-                 "max_plan_points", "goal_gain", "range_guard", "goal_clearance"):
+    for flag in (
+        "speed",
+        "epsilon",
+        "floating_points",
+        "floating_epsilon",
+        "floating_type2",
+        "floating_lookahead",
+        "avoid_past",
+        "max_plan_points",
+        "goal_gain",
+        "range_guard",
+        "goal_clearance",
+    ):
         if getattr(args, flag) is not None:
             nav[flag] = getattr(args, flag)
     if args.goal_timeout is not None:
@@ -368,10 +453,12 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
         "nav_config": nav_config,
         "geometry": WheelGeometry.from_params(params),
         "start_pose": (float(start[0]), float(start[1]), float(start[2])),
-        "node_config": NodeConfig(silence_timeout=args.silence_timeout,
-                                  status_period=args.status_period,
-                                  sensor_period=args.sensor_period,
-                                  field_falloff=args.field_falloff),
+        "node_config": NodeConfig(
+            silence_timeout=args.silence_timeout,
+            status_period=args.status_period,
+            sensor_period=args.sensor_period,
+            field_falloff=args.field_falloff,
+        ),
         "field_points": tuple(args.field),
     }
 
@@ -385,8 +472,12 @@ def node_spec(node: RadicNode) -> NodeSpec:
 
     async def start(bus: Bus) -> Out:
         node.listening = bus.matched
-        log.info("ready: robot %s, start %s, %s", r, node.nav.adapter.start_pose,
-                 node.nav.config.to_dict())
+        log.info(
+            "ready: robot %s, start %s, %s",
+            r,
+            node.nav.adapter.start_pose,
+            node.nav.config.to_dict(),
+        )
         return []
 
     return NodeSpec(
@@ -410,6 +501,7 @@ def node_spec(node: RadicNode) -> NodeSpec:
         ],
         queryables=[Queryable(keys.pose(r), Pose, node.pose)],
         safe=node.stop,
+        inline=True,
         start=start,
         stop=lambda: log.info("stopping after %d commands, %d stops", node.commands, node.stops),
     )

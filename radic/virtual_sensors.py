@@ -169,8 +169,9 @@ class FieldAdapter:
         out = []
         for p in d_goals or ():
             dx, dy = p.x - x0, p.y - y0
-            out.append(Goal(_FieldGoal(c * dx + s * dy, -s * dx + c * dy, p.strength), (),
-                            ordered=False))
+            out.append(
+                Goal(_FieldGoal(c * dx + s * dy, -s * dx + c * dy, p.strength), (), ordered=False)
+            )
         return out
 
     def update_state(self, state: OdomPose | None, s_change: OdomPose | None) -> OdomPose:
@@ -194,8 +195,7 @@ class FieldAdapter:
         g = goal.value
         if action.distance is not None and action.distance <= g.distance:
             return action
-        return FieldReading(action.t, max(0.0, g.strength - self.falloff * g.distance),
-                            g.distance)
+        return FieldReading(action.t, max(0.0, g.strength - self.falloff * g.distance), g.distance)
 
 
 class FieldRadic:

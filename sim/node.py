@@ -219,8 +219,9 @@ def node_spec(node: SimNode, robot: str = keys.DEFAULT_ROBOT) -> NodeSpec:
     return NodeSpec(
         name=COMPONENT,
         robot=robot,
-        inputs=[Input(keys.cmd_vel(rid), CmdVel, node.on_cmd_vel(rid), Latest())
-                for rid in sim.robots],
+        inputs=[
+            Input(keys.cmd_vel(rid), CmdVel, node.on_cmd_vel(rid), Latest()) for rid in sim.robots
+        ],
         outputs=outputs,
         queryables=[Queryable(keys.world(), World, node.world_message)],
         timers=[Timer(node.tick)],

@@ -199,8 +199,8 @@ class DiffDrive:
         if e.enabled:
             # Borenstein: keep the mean diameter nominal, split it by E_d = D_R / D_L.
             self.d_left = p.wheel_diameter * 2.0 / (e.wheel_diameter_ratio + 1.0)
-            self.d_right = p.wheel_diameter * 2.0 * e.wheel_diameter_ratio / (
-                e.wheel_diameter_ratio + 1.0
+            self.d_right = (
+                p.wheel_diameter * 2.0 * e.wheel_diameter_ratio / (e.wheel_diameter_ratio + 1.0)
             )
             self.b_actual = p.wheel_base * e.wheel_base_ratio
         else:

@@ -316,8 +316,12 @@ class _Parser:
     # sections
     def scenario(self, data: dict[str, Any]) -> Scenario:
         data = self.table(data, "<top>")
-        self.keys(data, "", {"name", "description", "seed", "world", "robots", "task"},
-                  {"world", "robots"})
+        self.keys(
+            data,
+            "",
+            {"name", "description", "seed", "world", "robots", "task"},
+            {"world", "robots"},
+        )
         name = self.string(data.get("name", self.path.stem), "name")
         seed = data.get("seed", 0)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -335,8 +339,15 @@ class _Parser:
             if rid in ids[:i]:
                 raise self.err(f"robots[{i}].id", f"duplicate robot id {rid!r}")
         task = self.task(data.get("task", {}), world)
-        return Scenario(name=name, path=str(self.path), world=world, robots=robots, task=task,
-                        seed=seed, description=description)
+        return Scenario(
+            name=name,
+            path=str(self.path),
+            world=world,
+            robots=robots,
+            task=task,
+            seed=seed,
+            description=description,
+        )
 
     def world(self, value: Any) -> WorldSpec:
         tbl = self.table(value, "world")
@@ -406,8 +417,12 @@ class _Parser:
 
     def dynamic(self, value: Any, fld: str, bounds: tuple[float, ...]) -> DynamicObstacleSpec:
         tbl = self.table(value, fld)
-        self.keys(tbl, fld, {"name", "size", "waypoints", "speed", "loop"},
-                  {"name", "size", "waypoints", "speed"})
+        self.keys(
+            tbl,
+            fld,
+            {"name", "size", "waypoints", "speed", "loop"},
+            {"name", "size", "waypoints", "speed"},
+        )
         name = self.string(tbl["name"], f"{fld}.name")
         size = self.point(tbl["size"], f"{fld}.size")
         if size[0] <= 0 or size[1] <= 0:
@@ -417,17 +432,20 @@ class _Parser:
             self.inside(p, bounds, f"{fld}.waypoints[{i}]")
         speed = self.number(tbl["speed"], f"{fld}.speed", min0=True)
         loop = self.boolean(tbl.get("loop", True), f"{fld}.loop")
-        return DynamicObstacleSpec(name=name, size=(size[0], size[1]), waypoints=wps,
-                                   speed=speed, loop=loop)
+        return DynamicObstacleSpec(
+            name=name, size=(size[0], size[1]), waypoints=wps, speed=speed, loop=loop
+        )
 
     def robot(self, value: Any, fld: str, world: WorldSpec) -> RobotSpec:
         tbl = self.table(value, fld)
-        self.keys(tbl, fld, {"id", "start", "params", "odometry_error", "sensors"},
-                  {"id", "start"})
+        self.keys(tbl, fld, {"id", "start", "params", "odometry_error", "sensors"}, {"id", "start"})
         rid = self.string(tbl["id"], f"{fld}.id")
         if not is_chunk(rid):
-            raise self.err(f"{fld}.id", f"robot id {rid!r}: use letters, digits, '_', '-' or "
-                           "'.' (it is a key chunk: robot/<id>/...)")
+            raise self.err(
+                f"{fld}.id",
+                f"robot id {rid!r}: use letters, digits, '_', '-' or "
+                "'.' (it is a key chunk: robot/<id>/...)",
+            )
         start = self.point(tbl["start"], f"{fld}.start", 3)
         self.inside(start, world.bounds, f"{fld}.start")
         try:
@@ -453,8 +471,13 @@ class _Parser:
         r = params.radius
         if not (b[0] + r <= start[0] <= b[2] - r and b[1] + r <= start[1] <= b[3] - r):
             raise self.err(f"{fld}.start", "the robot's body crosses the world's bounds")
-        return RobotSpec(id=rid, start=(start[0], start[1], start[2]), params=params,
-                         odometry_error=odo, sensors=sensors)
+        return RobotSpec(
+            id=rid,
+            start=(start[0], start[1], start[2]),
+            params=params,
+            odometry_error=odo,
+            sensors=sensors,
+        )
 
     def task(self, value: Any, world: WorldSpec) -> TaskSpec:
         tbl = self.table(value, "task")
@@ -469,8 +492,11 @@ class _Parser:
             g = tbl["goal"]
             if isinstance(g, str):
                 if g not in world.places:
-                    raise self.err("task.goal", f"unknown place {g!r} (places: "
-                                   f"{', '.join(sorted(world.places)) or 'none'})")
+                    raise self.err(
+                        "task.goal",
+                        f"unknown place {g!r} (places: "
+                        f"{', '.join(sorted(world.places)) or 'none'})",
+                    )
                 goal = g
             else:
                 gp = self.point(g, "task.goal")
@@ -482,13 +508,12 @@ class _Parser:
             goal=goal,
             speed=self.number(tbl.get("speed", 0.2), "task.speed", positive=True),
             epsilon=self.number(tbl.get("epsilon", 0.15), "task.epsilon", positive=True),
-            floating_points=self.boolean(tbl.get("floating_points", False),
-                                         "task.floating_points"),
-            goal_timeout=None if timeout is None else self.number(timeout, "task.goal_timeout",
-                                                                  positive=True),
+            floating_points=self.boolean(tbl.get("floating_points", False), "task.floating_points"),
+            goal_timeout=None
+            if timeout is None
+            else self.number(timeout, "task.goal_timeout", positive=True),
             avoid_past=self.boolean(tbl.get("avoid_past", False), "task.avoid_past"),
-            time_limit=self.number(tbl.get("time_limit", 300.0), "task.time_limit",
-                                   positive=True),
+            time_limit=self.number(tbl.get("time_limit", 300.0), "task.time_limit", positive=True),
         )
 
 
@@ -540,7 +565,8 @@ def _circle_polygon_overlap(c: Point, r: float, poly: Polygon) -> bool:
     n = len(poly)
     inside = all(
         (poly[(i + 1) % n][0] - poly[i][0]) * (c[1] - poly[i][1])
-        - (poly[(i + 1) % n][1] - poly[i][1]) * (c[0] - poly[i][0]) >= 0
+        - (poly[(i + 1) % n][1] - poly[i][1]) * (c[0] - poly[i][0])
+        >= 0
         for i in range(n)
     )
     if inside:
@@ -650,7 +676,8 @@ def _apply_overrides(data: dict[str, Any], overrides: dict[str, str], path: Path
         key = raw_key[5:] if raw_key.startswith("task.") else raw_key
         if key not in OVERRIDES:
             raise ScenarioError(
-                path, f"--set {raw_key}",
+                path,
+                f"--set {raw_key}",
                 f"unknown override (known: {', '.join(sorted(OVERRIDES))})",
             )
         where, parser, help_text = OVERRIDES[key]

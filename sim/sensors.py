@@ -72,8 +72,13 @@ class LaserConfig:
 class SonarRing:
     """The front sonar ring of one robot."""
 
-    def __init__(self, *, config: SonarConfig | None = None, radius: float,
-                 rng: np.random.Generator | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        config: SonarConfig | None = None,
+        radius: float,
+        rng: np.random.Generator | None = None,
+    ) -> None:
         """config: ring geometry and limits; radius [m]: where the transducers sit; rng:
         noise source."""
         self.config = config or SonarConfig()
@@ -111,8 +116,9 @@ class SonarRing:
 class Laser:
     """A planar laser scanner at the robot's centre."""
 
-    def __init__(self, *, config: LaserConfig | None = None,
-                 rng: np.random.Generator | None = None) -> None:
+    def __init__(
+        self, *, config: LaserConfig | None = None, rng: np.random.Generator | None = None
+    ) -> None:
         """config: scan geometry, limits and noise; rng: noise source."""
         self.config = config or LaserConfig()
         self._rng = rng if rng is not None else np.random.default_rng(0)
@@ -125,8 +131,9 @@ class Laser:
         x, y, th = robot.pose
         origins = np.broadcast_to(np.array([x, y]), (c.beams, 2))
         # The centre of a body the contact solver keeps out of obstacles is never inside one.
-        hits = world.cast_rays(origins, th + self._rel, c.range_max, exclude=robot.id,
-                               check_inside=False)
+        hits = world.cast_rays(
+            origins, th + self._rel, c.range_max, exclude=robot.id, check_inside=False
+        )
         echo = np.isfinite(hits)
         if c.noise_std > 0:
             hits = np.where(echo, hits + self._rng.normal(0.0, c.noise_std, hits.shape), hits)

@@ -54,8 +54,15 @@ def _period(rate: float, dt: float) -> int:
 class Simulation:
     """World + sensors + schedule for one scenario."""
 
-    def __init__(self, *, scenario: Scenario, dt: float = DT, rates: Rates | None = None,
-                 sonar: SonarConfig | None = None, laser: LaserConfig | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        scenario: Scenario,
+        dt: float = DT,
+        rates: Rates | None = None,
+        sonar: SonarConfig | None = None,
+        laser: LaserConfig | None = None,
+    ) -> None:
         """scenario: what to simulate; dt [s]: physics step; rates: output rates; sonar/laser:
         sensor configs (P2-DX ring and LMS200-like laser by default)."""
         self.scenario = scenario
@@ -68,11 +75,14 @@ class Simulation:
         for i, spec in enumerate(scenario.robots):
             if spec.sensors.sonar:
                 self.sonars[spec.id] = SonarRing(
-                    config=self.sonar_config, radius=spec.params.radius,
-                    rng=np.random.default_rng([scenario.seed, i, 2]))
+                    config=self.sonar_config,
+                    radius=spec.params.radius,
+                    rng=np.random.default_rng([scenario.seed, i, 2]),
+                )
             if spec.sensors.laser:
                 self.lasers[spec.id] = Laser(
-                    config=self.laser_config, rng=np.random.default_rng([scenario.seed, i, 3]))
+                    config=self.laser_config, rng=np.random.default_rng([scenario.seed, i, 3])
+                )
         self._periods = {
             "clock": _period(self.rates.clock, dt),
             "encoders": _period(self.rates.encoders, dt),
@@ -108,20 +118,47 @@ class Simulation:
                 out.append(Output("encoders", rid, t, {"left": left, "right": right}))
             if "truth" in want:
                 x, y, th = robot.pose
-                out.append(Output("truth", rid, t, {"x": x, "y": y, "theta": th,
-                                                    "collisions": robot.collisions}))
+                out.append(
+                    Output(
+                        "truth",
+                        rid,
+                        t,
+                        {"x": x, "y": y, "theta": th, "collisions": robot.collisions},
+                    )
+                )
             if "sonar" in want and rid in self.sonars:
                 ring = self.sonars[rid]
                 lo, hi = ring.limits()  # from the robot's centre, as the ranges are
-                out.append(Output("sonar", rid, t, {
-                    "angles": ring.config.angles, "ranges": ring.read(self.world, robot),
-                    "fov": ring.config.fov, "range_min": lo, "range_max": hi}))
+                out.append(
+                    Output(
+                        "sonar",
+                        rid,
+                        t,
+                        {
+                            "angles": ring.config.angles,
+                            "ranges": ring.read(self.world, robot),
+                            "fov": ring.config.fov,
+                            "range_min": lo,
+                            "range_max": hi,
+                        },
+                    )
+                )
             if "scan" in want and rid in self.lasers:
                 c = self.laser_config
-                out.append(Output("scan", rid, t, {
-                    "angle_min": c.angle_min, "angle_increment": c.angle_increment,
-                    "range_min": c.range_min, "range_max": c.range_max,
-                    "ranges": self.lasers[rid].read(self.world, robot)}))
+                out.append(
+                    Output(
+                        "scan",
+                        rid,
+                        t,
+                        {
+                            "angle_min": c.angle_min,
+                            "angle_increment": c.angle_increment,
+                            "range_min": c.range_min,
+                            "range_max": c.range_max,
+                            "ranges": self.lasers[rid].read(self.world, robot),
+                        },
+                    )
+                )
         return out
 
     def step(self) -> list[Output]:

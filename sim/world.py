@@ -43,8 +43,15 @@ BOUNDS_THICKNESS = 1.0  # [m]; thick so nothing tunnels out
 class SimRobot:
     """A robot in the world: its spec, drive model, pymunk body and contact count."""
 
-    def __init__(self, *, spec: RobotSpec, drive: DiffDrive, body: pymunk.Body,
-                 shape: pymunk.Circle, group: int) -> None:
+    def __init__(
+        self,
+        *,
+        spec: RobotSpec,
+        drive: DiffDrive,
+        body: pymunk.Body,
+        shape: pymunk.Circle,
+        group: int,
+    ) -> None:
         """spec: scenario robot; drive: its base; body/shape: pymunk objects; group: filter
         group of its shape (excluded from its own ray casts)."""
         self.spec = spec
@@ -59,8 +66,7 @@ class SimRobot:
         self.command_velocity = (0.0, 0.0)  # (v [m/s], w [rad/s]) the drive asks for
         body.velocity_func = self._velocity_func
 
-    def _velocity_func(self, body: pymunk.Body, gravity: object, damping: float,
-                       dt: float) -> None:
+    def _velocity_func(self, body: pymunk.Body, gravity: object, damping: float, dt: float) -> None:
         # Chipmunk integrates positions first, then calls this, then solves contacts. Setting
         # the velocity here (and not before the step) lets the solver remove the part that
         # would push into an obstacle before the next step's position update uses it;
@@ -81,8 +87,7 @@ class SimRobot:
 class MovingObstacle:
     """A kinematic box whose centre follows waypoints at a constant speed."""
 
-    def __init__(self, *, spec: DynamicObstacleSpec, body: pymunk.Body,
-                 shape: pymunk.Poly) -> None:
+    def __init__(self, *, spec: DynamicObstacleSpec, body: pymunk.Body, shape: pymunk.Poly) -> None:
         """spec: scenario obstacle; body/shape: its kinematic pymunk body and box."""
         self.spec = spec
         self.body = body
@@ -123,8 +128,10 @@ class MovingObstacle:
 
     def polygon(self) -> Polygon:
         """The box's current corners [m] (map frame, CCW)."""
-        return tuple((float(v.x), float(v.y)) for v in
-                     (self.body.local_to_world(p) for p in self.shape.get_vertices()))
+        return tuple(
+            (float(v.x), float(v.y))
+            for v in (self.body.local_to_world(p) for p in self.shape.get_vertices())
+        )
 
 
 class World:
@@ -270,7 +277,7 @@ class World:
     def _geometry(self) -> tuple[Any, ...]:
         if self._cache_step != self.steps or self._cache is None:
             edges = self._static_edges
-            solid, starts = self._static_edges[: -4], self._static_starts
+            solid, starts = self._static_edges[:-4], self._static_starts
             if self.moving:
                 boxes = [m.polygon() for m in self.moving]
                 moving = _edges(boxes)
@@ -278,15 +285,23 @@ class World:
                 starts = np.concatenate([starts, len(solid) + _starts(boxes)])
                 solid = np.vstack([solid, moving])
             ids = list(self.robots)
-            centres = np.array([tuple(self.robots[i].body.position) for i in ids],
-                               dtype=float).reshape(-1, 2)
+            centres = np.array(
+                [tuple(self.robots[i].body.position) for i in ids], dtype=float
+            ).reshape(-1, 2)
             radii = np.array([self.robots[i].params.radius for i in ids], dtype=float)
             self._cache = (edges, centres, radii, ids, solid, starts)
             self._cache_step = self.steps
         return self._cache
 
-    def cast_rays(self, origins: np.ndarray, angles: np.ndarray, max_range: float,
-                  exclude: str | None = None, *, check_inside: bool = True) -> np.ndarray:
+    def cast_rays(
+        self,
+        origins: np.ndarray,
+        angles: np.ndarray,
+        max_range: float,
+        exclude: str | None = None,
+        *,
+        check_inside: bool = True,
+    ) -> np.ndarray:
         """Distance [m] along each ray (origin [m], angle [rad], map frame) to the first hit,
         or ``inf`` when nothing lies within ``max_range`` [m]. The robot ``exclude`` (its id)
         is transparent to its own rays. A ray starting inside an obstacle reads 0; a caller
@@ -308,14 +323,16 @@ class World:
         best[best > max_range] = np.inf
         return best
 
-    def cast_rays_pymunk(self, origins: np.ndarray, angles: np.ndarray, max_range: float,
-                         exclude: str | None = None) -> np.ndarray:
+    def cast_rays_pymunk(
+        self, origins: np.ndarray, angles: np.ndarray, max_range: float, exclude: str | None = None
+    ) -> np.ndarray:
         """As :meth:`cast_rays`, with pymunk segment queries (reference implementation)."""
         group = self.robots[exclude].group if exclude is not None else 0
         filt = pymunk.ShapeFilter(group=group)
         out = np.full(len(angles), np.inf)
-        for k, ((ox, oy), ang) in enumerate(zip(np.asarray(origins, float),
-                                                 np.asarray(angles, float), strict=True)):
+        for k, ((ox, oy), ang) in enumerate(
+            zip(np.asarray(origins, float), np.asarray(angles, float), strict=True)
+        ):
             end = (ox + max_range * math.cos(ang), oy + max_range * math.sin(ang))
             hit = self.space.segment_query_first((ox, oy), end, 0.0, filt)
             if hit is not None:

@@ -82,20 +82,38 @@ class BaselineCore:
     """
 
     def __init__(
-        self, *, occupied: np.ndarray, resolution: float, origin: tuple[float, float],
-        start: tuple[float, float, float], wheel_diameter: float, wheel_base: float,
-        counts_per_rev: float, gear_ratio: float, speed: float | None = None,
-        goal_timeout: float | None = None, mcl: MCLConfig | None = None,
-        navigator: NavigatorConfig | None = None, robot: RobotConfig | None = None,
-        init_std_xy: float = 0.05, init_std_theta: float = 0.03, seed: int = 0,
+        self,
+        *,
+        occupied: np.ndarray,
+        resolution: float,
+        origin: tuple[float, float],
+        start: tuple[float, float, float],
+        wheel_diameter: float,
+        wheel_base: float,
+        counts_per_rev: float,
+        gear_ratio: float,
+        speed: float | None = None,
+        goal_timeout: float | None = None,
+        mcl: MCLConfig | None = None,
+        navigator: NavigatorConfig | None = None,
+        robot: RobotConfig | None = None,
+        init_std_xy: float = 0.05,
+        init_std_theta: float = 0.03,
+        seed: int = 0,
     ) -> None:
-        self.odometry = DiffDriveOdometry(wheel_diameter=wheel_diameter, wheel_base=wheel_base,
-                                          counts_per_rev=counts_per_rev, gear_ratio=gear_ratio)
-        self.localizer = MonteCarloLocalizer(occupied=occupied, resolution=resolution,
-                                             origin=origin, config=mcl, seed=seed)
+        self.odometry = DiffDriveOdometry(
+            wheel_diameter=wheel_diameter,
+            wheel_base=wheel_base,
+            counts_per_rev=counts_per_rev,
+            gear_ratio=gear_ratio,
+        )
+        self.localizer = MonteCarloLocalizer(
+            occupied=occupied, resolution=resolution, origin=origin, config=mcl, seed=seed
+        )
         self.localizer.initialize(*start, std_xy=init_std_xy, std_theta=init_std_theta)
-        self.planner = ConventionalPlanner(occupied=occupied, resolution=resolution,
-                                           origin=origin, config=navigator)
+        self.planner = ConventionalPlanner(
+            occupied=occupied, resolution=resolution, origin=origin, config=navigator
+        )
         self.navigator = Navigator(planner=self.planner, goal_timeout=goal_timeout)
         self.robot_config = robot or RobotConfig()
         self.default_speed = speed
@@ -107,7 +125,11 @@ class BaselineCore:
 
     # ------------------------------------------------------------------ inputs
     def set_plan(
-        self, t: float, points: Sequence[tuple[float, float]], *, plan_id: int = 0,
+        self,
+        t: float,
+        points: Sequence[tuple[float, float]],
+        *,
+        plan_id: int = 0,
         speed: float | None = None,
     ) -> None:
         """Pursue ``points`` (map frame [m]) as successive goals from sim time ``t`` [s]."""
@@ -122,7 +144,11 @@ class BaselineCore:
         self.have_encoders = True
 
     def on_scan(
-        self, t: float, angle_min: float, angle_increment: float, range_max: float,
+        self,
+        t: float,
+        angle_min: float,
+        angle_increment: float,
+        range_max: float,
         ranges: Sequence[float],
     ) -> BaselineOutput:
         """One 10 Hz cycle on a laser scan; returns command, pose estimate and events."""
@@ -141,10 +167,16 @@ class BaselineCore:
         waypoint = nav.waypoint(pose)
         goal = nav.goal
         hits = r < range_max - 1e-6
-        points = np.stack([r[hits] * np.cos(angles[hits]), r[hits] * np.sin(angles[hits])],
-                          axis=1)
+        points = np.stack([r[hits] * np.cos(angles[hits]), r[hits] * np.sin(angles[hits])], axis=1)
         goal_distance = math.dist(goal, pose[:2]) if goal is not None else 0.0
         v, w = self.follower.command(t, pose, waypoint, goal_distance, points)
-        return BaselineOutput(t=t, v=v, w=w, pose=pose, events=tuple(events),
-                              plan_id=self.plan_id, replanned=replanned,
-                              laser_integrated=integrated)
+        return BaselineOutput(
+            t=t,
+            v=v,
+            w=w,
+            pose=pose,
+            events=tuple(events),
+            plan_id=self.plan_id,
+            replanned=replanned,
+            laser_integrated=integrated,
+        )

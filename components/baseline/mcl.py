@@ -122,11 +122,16 @@ class DiffDriveOdometry:
     """
 
     def __init__(
-        self, *, wheel_diameter: float, wheel_base: float, counts_per_rev: float,
+        self,
+        *,
+        wheel_diameter: float,
+        wheel_base: float,
+        counts_per_rev: float,
         gear_ratio: float,
     ) -> None:
-        self._m_per_tick = metres_per_count(wheel_diameter=wheel_diameter, gear_ratio=gear_ratio,
-                                            counts_per_rev=counts_per_rev)
+        self._m_per_tick = metres_per_count(
+            wheel_diameter=wheel_diameter, gear_ratio=gear_ratio, counts_per_rev=counts_per_rev
+        )
         self._base = float(wheel_base)
         self._last: tuple[int, int] | None = None
         self.pose = (0.0, 0.0, 0.0)
@@ -139,8 +144,9 @@ class DiffDriveOdometry:
         dl = (left - self._last[0]) * self._m_per_tick
         dr = (right - self._last[1]) * self._m_per_tick
         self._last = (left, right)
-        x, y, th, _ = diff_drive_step(*self.pose, dl, dr, wheel_base=self._base,
-                                      rule=HeadingRule.MIDPOINT)
+        x, y, th, _ = diff_drive_step(
+            *self.pose, dl, dr, wheel_base=self._base, rule=HeadingRule.MIDPOINT
+        )
         self.pose = (x, y, float(wrap_angle(th)))
         return self.pose
 
@@ -157,8 +163,13 @@ class MonteCarloLocalizer:
     """
 
     def __init__(
-        self, *, occupied: np.ndarray, resolution: float, origin: tuple[float, float] = (0.0, 0.0),
-        config: MCLConfig | None = None, seed: int = 0,
+        self,
+        *,
+        occupied: np.ndarray,
+        resolution: float,
+        origin: tuple[float, float] = (0.0, 0.0),
+        config: MCLConfig | None = None,
+        seed: int = 0,
     ) -> None:
         self.config = config or MCLConfig()
         self.resolution = float(resolution)
@@ -187,7 +198,13 @@ class MonteCarloLocalizer:
 
     # ------------------------------------------------------------------ set-up
     def initialize(
-        self, x: float, y: float, theta: float, *, std_xy: float = 0.1, std_theta: float = 0.05,
+        self,
+        x: float,
+        y: float,
+        theta: float,
+        *,
+        std_xy: float = 0.1,
+        std_theta: float = 0.05,
     ) -> None:
         """Spread the particles as a Gaussian around pose (x, y [m], theta [rad]).
 
@@ -248,9 +265,7 @@ class MonteCarloLocalizer:
         p[:, 2] = wrap_angle(p[:, 2] + th)
 
     # ------------------------------------------------------------------ sensor
-    def _beam_loglik(
-        self, ranges: np.ndarray, angles: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _beam_loglik(self, ranges: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(P, B) floored log-likelihoods and outlier flags of the given beams."""
         p = self.particles
         lx = p[:, 0] + self.config.laser_offset * np.cos(p[:, 2])
@@ -266,9 +281,7 @@ class MonteCarloLocalizer:
         outlier = np.where(inside, self._outlier[flat], True)
         return logp, outlier
 
-    def sensor_update(
-        self, ranges: np.ndarray, angles: np.ndarray, range_max: float
-    ) -> int:
+    def sensor_update(self, ranges: np.ndarray, angles: np.ndarray, range_max: float) -> int:
         """Weight the particles by one scan and resample (low variance).
 
         ``ranges`` [m] and ``angles`` [rad, base frame] are the full scan; beams are
@@ -315,12 +328,16 @@ class MonteCarloLocalizer:
     def needs_laser(self) -> bool:
         """True once the robot has moved update_distance or turned integrate_angle."""
         c = self.config
-        return (self._moved >= c.update_distance
-                or self._turned >= math.radians(c.integrate_angle_deg))
+        return self._moved >= c.update_distance or self._turned >= math.radians(
+            c.integrate_angle_deg
+        )
 
     def update(
-        self, odom: tuple[float, float, float], ranges: np.ndarray | None = None,
-        angles: np.ndarray | None = None, range_max: float = math.inf,
+        self,
+        odom: tuple[float, float, float],
+        ranges: np.ndarray | None = None,
+        angles: np.ndarray | None = None,
+        range_max: float = math.inf,
     ) -> bool:
         """One filter step: motion update, then the laser if the robot moved enough.
 

@@ -133,8 +133,14 @@ class NavigatorConfig:
     obstacle_cost_range: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("goal_size", "waypoint_tolerance", "replan_frequency", "robot_width",
-                     "min_cost", "obstacle_cost_range"):
+        for name in (
+            "goal_size",
+            "waypoint_tolerance",
+            "replan_frequency",
+            "robot_width",
+            "min_cost",
+            "obstacle_cost_range",
+        ):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"NavigatorConfig.{name} must be > 0, got {v!r}")
@@ -196,8 +202,13 @@ class RobotConfig:
     turn_before_driving_if_heading_bigger_than: float = 1.5708
 
     def __post_init__(self) -> None:
-        for name in ("max_t_vel", "max_r_vel", "acceleration", "deceleration",
-                     "collision_avoidance_frequency"):
+        for name in (
+            "max_t_vel",
+            "max_r_vel",
+            "acceleration",
+            "deceleration",
+            "collision_avoidance_frequency",
+        ):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"RobotConfig.{name} must be > 0, got {v!r}")
@@ -359,8 +370,12 @@ class ConventionalPlanner:
     """
 
     def __init__(
-        self, *, occupied: np.ndarray, resolution: float,
-        origin: tuple[float, float] = (0.0, 0.0), config: NavigatorConfig | None = None,
+        self,
+        *,
+        occupied: np.ndarray,
+        resolution: float,
+        origin: tuple[float, float] = (0.0, 0.0),
+        config: NavigatorConfig | None = None,
     ) -> None:
         self.config = config or NavigatorConfig()
         self.resolution = float(resolution)
@@ -370,8 +385,7 @@ class ConventionalPlanner:
         c = self.config
         self._block_dist = c.robot_width / 2.0 + self.resolution
         self._cap = max(c.obstacle_cost_range, self._block_dist) + self.resolution
-        self._static_dist = distance_transform(self.static, self.resolution,
-                                               max_distance=self._cap)
+        self._static_dist = distance_transform(self.static, self.resolution, max_distance=self._cap)
         self._static_cost = self.cost_from_distance(self._static_dist)
         self.cost = self._static_cost.copy()
         self._history: deque[np.ndarray] = deque(maxlen=c.laser_history_length)
@@ -408,8 +422,11 @@ class ConventionalPlanner:
         return np.unique(np.concatenate(list(self._history)))
 
     def update_map(
-        self, pose: tuple[float, float, float], ranges: Sequence[float],
-        angles: Sequence[float], range_max: float,
+        self,
+        pose: tuple[float, float, float],
+        ranges: Sequence[float],
+        angles: Sequence[float],
+        range_max: float,
     ) -> int:
         """Add one scan's hits (laser at ``pose`` [m, m, rad], map frame); rebuild costs.
 
@@ -423,8 +440,12 @@ class ConventionalPlanner:
         if r.size > c.map_update_num_laser_beams:
             step = r.size // c.map_update_num_laser_beams
             r, a = r[::step], a[::step]
-        ok = (np.isfinite(r) & (r < range_max - 1e-6) & (r < c.map_update_radius)
-              & (r < range_max - 2.0 * self.resolution))
+        ok = (
+            np.isfinite(r)
+            & (r < range_max - 1e-6)
+            & (r < c.map_update_radius)
+            & (r < range_max - 2.0 * self.resolution)
+        )
         r, a = r[ok], a[ok]
         x, y, th = pose
         ex = x + r * np.cos(th + a)
@@ -590,13 +611,19 @@ class Navigator:
         return None if self.done else self.goals[self.index]
 
     def on_scan(
-        self, t: float, pose: tuple[float, float, float], ranges: Sequence[float],
-        angles: Sequence[float], range_max: float,
+        self,
+        t: float,
+        pose: tuple[float, float, float],
+        ranges: Sequence[float],
+        angles: Sequence[float],
+        range_max: float,
     ) -> bool:
         """Map update from a laser scan, then a replan if one is due. True if replanned."""
         self.planner.update_map(pose, ranges, angles, range_max)
-        due = (self._last_plan_t is None
-               or t - self._last_plan_t >= 1.0 / self.config.replan_frequency - 1e-9)
+        due = (
+            self._last_plan_t is None
+            or t - self._last_plan_t >= 1.0 / self.config.replan_frequency - 1e-9
+        )
         if self.done or not (due or self._need_plan):
             return False
         self.replan(t, pose)
@@ -619,8 +646,11 @@ class Navigator:
             goal = self.goals[self.index]
             if math.dist(goal, pose[:2]) < self.config.goal_size:
                 events.append(NavEvent(t, NavEventKind.REACHED, self.index))
-            elif (self.goal_timeout is not None and self._goal_t is not None
-                  and t - self._goal_t >= self.goal_timeout):
+            elif (
+                self.goal_timeout is not None
+                and self._goal_t is not None
+                and t - self._goal_t >= self.goal_timeout
+            ):
                 events.append(NavEvent(t, NavEventKind.SKIPPED, self.index, "goal timeout"))
             else:
                 break
@@ -656,8 +686,9 @@ class TrajectoryFollower:
         self, *, config: RobotConfig | None = None, max_speed: float | None = None
     ) -> None:
         self.config = config or RobotConfig()
-        self.max_speed = min(self.config.max_t_vel,
-                             max_speed if max_speed is not None else math.inf)
+        self.max_speed = min(
+            self.config.max_t_vel, max_speed if max_speed is not None else math.inf
+        )
         self._last_err: float | None = None
         self._last_t: float | None = None
         self.v = 0.0
@@ -693,8 +724,12 @@ class TrajectoryFollower:
         return -a * rt + math.sqrt((a * rt) ** 2 + 2.0 * a * dist)
 
     def command(
-        self, t: float, pose: tuple[float, float, float], waypoint: tuple[float, float] | None,
-        goal_distance: float, scan_points: np.ndarray | None = None,
+        self,
+        t: float,
+        pose: tuple[float, float, float],
+        waypoint: tuple[float, float] | None,
+        goal_distance: float,
+        scan_points: np.ndarray | None = None,
     ) -> tuple[float, float]:
         """Velocity command (v [m/s], w [rad/s]) at sim time ``t`` [s].
 

@@ -214,9 +214,18 @@ class BaselineNode:
             (self.k_pose, Pose(t=msg.t, x=x, y=y, theta=th, frame="map")),
         ]
         for ev in out.events:
-            outs.append((self.k_events, RadicEvent(
-                t=ev.t, plan_id=out.plan_id, kind=ev.kind.value, index=ev.index,
-                reason=ev.reason)))
+            outs.append(
+                (
+                    self.k_events,
+                    RadicEvent(
+                        t=ev.t,
+                        plan_id=out.plan_id,
+                        kind=ev.kind.value,
+                        index=ev.index,
+                        reason=ev.reason,
+                    ),
+                )
+            )
             log.info("%s: %s %s", NAME, ev.kind.value, "" if ev.index is None else ev.index)
         return outs
 
@@ -230,8 +239,12 @@ class BaselineNode:
         if reason:
             self.bad_goals += 1
             log.warning("%s: plan %d rejected: %s", NAME, msg.plan_id, reason)
-            return [(self.k_events,
-                     RadicEvent(t=msg.t, plan_id=msg.plan_id, kind="rejected", reason=reason))]
+            return [
+                (
+                    self.k_events,
+                    RadicEvent(t=msg.t, plan_id=msg.plan_id, kind="rejected", reason=reason),
+                )
+            ]
         self.pending_task = None
         self.core.set_plan(msg.t, msg.points, plan_id=msg.plan_id, speed=msg.speed)
         log.info("%s: plan %d, %d point(s)", NAME, msg.plan_id, len(msg.points))
@@ -271,7 +284,11 @@ def node_spec(node: BaselineNode) -> NodeSpec:
     async def start(bus: Bus) -> Out:
         log.info(
             "%s up: robot %s, scenario %s, map %dx%d cells at %.3f m",
-            NAME, r, node.scenario.name, core.planner.nx, core.planner.ny,
+            NAME,
+            r,
+            node.scenario.name,
+            core.planner.nx,
+            core.planner.ny,
             core.planner.resolution,
         )
         return []
@@ -321,8 +338,9 @@ def spec_from_args(args: argparse.Namespace) -> NodeSpec:
     a bad flag or field."""
     prepared = getattr(args, "prepared", None)
     scenario, core = prepared if prepared is not None else prepare(args)
-    return node_spec(BaselineNode(core=core, robot=args.robot, scenario=scenario,
-                                  use_task=args.task))
+    return node_spec(
+        BaselineNode(core=core, robot=args.robot, scenario=scenario, use_task=args.task)
+    )
 
 
 async def main(bus: Bus, args: argparse.Namespace) -> None:
@@ -330,8 +348,8 @@ async def main(bus: Bus, args: argparse.Namespace) -> None:
     prepared = getattr(args, "prepared", None)
     scenario, core = prepared if prepared is not None else prepare(args)
     await run_spec(
-        bus, node_spec(BaselineNode(core=core, robot=args.robot, scenario=scenario,
-                                    use_task=args.task))
+        bus,
+        node_spec(BaselineNode(core=core, robot=args.robot, scenario=scenario, use_task=args.task)),
     )
 
 

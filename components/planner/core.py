@@ -130,8 +130,12 @@ class PlannerConfig:
             value = getattr(self, name)
             if not isinstance(value, bool):
                 raise PlannerConfigError(f"{name}: expected true/false, got {value!r}")
-        for name, positive in (("resolution", True), ("inflate", False),
-                               ("max_spacing", True), ("start_snap", False)):
+        for name, positive in (
+            ("resolution", True),
+            ("inflate", False),
+            ("max_spacing", True),
+            ("start_snap", False),
+        ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise PlannerConfigError(f"{name}: expected a number [m], got {value!r}")
@@ -140,8 +144,10 @@ class PlannerConfig:
                     f"{name}: must be {'>' if positive else '>='} 0 [m], got {value!r}"
                 )
         if self.speed is not None and (
-            isinstance(self.speed, bool) or not isinstance(self.speed, int | float)
-            or not math.isfinite(self.speed) or self.speed <= 0
+            isinstance(self.speed, bool)
+            or not isinstance(self.speed, int | float)
+            or not math.isfinite(self.speed)
+            or self.speed <= 0
         ):
             raise PlannerConfigError(f"speed: must be > 0 [m/s] or unset, got {self.speed!r}")
 

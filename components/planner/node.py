@@ -473,9 +473,7 @@ def node_spec(
 
     inputs: list[Input[Any]] = [Input(keys.goal(robot), Goal, on_goal, Fifo(), on_loop=True)]
     if node.cfg.replan_on:
-        inputs.append(
-            Input(keys.radic_events(robot), RadicEvent, on_event, Fifo(), on_loop=True)
-        )
+        inputs.append(Input(keys.radic_events(robot), RadicEvent, on_event, Fifo(), on_loop=True))
     return NodeSpec(
         name=COMPONENT,
         robot=robot,
@@ -500,9 +498,7 @@ async def main(bus: Bus, args: argparse.Namespace, node: PlannerNode | None = No
     if node is None:
         kwargs = getattr(args, "node_kwargs", None) or configure(args)
         node = PlannerNode(**kwargs)
-    await run_spec(
-        bus, node_spec(node, pose_timeout=args.pose_timeout, fixed_wait=args.fixed_wait)
-    )
+    await run_spec(bus, node_spec(node, pose_timeout=args.pose_timeout, fixed_wait=args.fixed_wait))
 
 
 async def _sim_time(bus: Bus, timeout: float = 1.0) -> float:

@@ -46,7 +46,6 @@ COMPONENT = "reactive"
 """Liveliness name of this process (``@alive/reactive/<id>``)."""
 
 
-
 class ReactiveNode:
     """The process logic without I/O: ``on_reading(msg)`` returns what to publish."""
 
@@ -128,7 +127,7 @@ def load_config_file(path: Path) -> dict[str, Any]:
         raise ValueError(f"{path}: cannot read: {exc.strerror or exc}") from None
     except UnicodeDecodeError as exc:  # TOML is UTF-8
         raise ValueError(
-            f"{path}: not UTF-8 text: invalid byte 0x{exc.object[exc.start:exc.start + 1].hex()} "
+            f"{path}: not UTF-8 text: invalid byte 0x{exc.object[exc.start : exc.start + 1].hex()} "
             f"at byte offset {exc.start}"
         ) from None
     except tomllib.TOMLDecodeError as exc:

@@ -214,13 +214,27 @@ class ReactiveConfig:
                 raise ReactiveConfigError(f"{f.name}: expected an integer, got {value!r}")
             if not math.isfinite(value):
                 raise ReactiveConfigError(f"{f.name}: must be finite, got {value!r}")
-        positive = ("robot_radius", "max_speed", "max_turn_rate", "turn_gain", "avoid_sphere",
-                    "slow_distance", "percept_max_age", "brake_decel")
+        positive = (
+            "robot_radius",
+            "max_speed",
+            "max_turn_rate",
+            "turn_gain",
+            "avoid_sphere",
+            "slow_distance",
+            "percept_max_age",
+            "brake_decel",
+        )
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ReactiveConfigError(f"{name}: must be > 0, got {getattr(self, name)!r}")
-        non_negative = ("avoid_gain", "avoid_margin", "wander_gain", "move_ahead_gain",
-                        "stop_distance", "lateral_clearance")
+        non_negative = (
+            "avoid_gain",
+            "avoid_margin",
+            "wander_gain",
+            "move_ahead_gain",
+            "stop_distance",
+            "lateral_clearance",
+        )
         for name in non_negative:
             if getattr(self, name) < 0:
                 raise ReactiveConfigError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
@@ -257,9 +271,7 @@ class ReactiveConfig:
         for key, value in data.items():
             ftype = names[key].type
             # TOML integers are fine where a float is expected.
-            if ftype in ("float", float) and isinstance(value, int) and not isinstance(
-                value, bool
-            ):
+            if ftype in ("float", float) and isinstance(value, int) and not isinstance(value, bool):
                 value = float(value)
             kwargs[key] = value
         return cls(**kwargs)
@@ -416,8 +428,9 @@ class ReactiveLayer:
     ``last`` holds the schema vectors of the latest step (for logging and tests).
     """
 
-    def __init__(self, *, config: ReactiveConfig | None = None,
-                 rng: np.random.Generator | None = None) -> None:
+    def __init__(
+        self, *, config: ReactiveConfig | None = None, rng: np.random.Generator | None = None
+    ) -> None:
         self.config = config or ReactiveConfig()
         c = self.config
         self.wander = Wander(
@@ -500,13 +513,19 @@ class ReactiveLayer:
         half = c.robot_radius + c.lateral_clearance
         free = forward_free_distance(points, half_width=half)
         if v > 1e-6 and abs(w) > 1e-6:
-            free = min(free, arc_free_distance(
-                points, half_width=half, curvature=w / v, horizon=c.slow_distance
-            ))
+            free = min(
+                free,
+                arc_free_distance(
+                    points, half_width=half, curvature=w / v, horizon=c.slow_distance
+                ),
+            )
         room = free - c.stop_distance
         scale = room / (c.slow_distance - c.stop_distance)
-        v = min(v, c.max_speed * max(0.0, min(1.0, scale)),
-                math.sqrt(2.0 * c.brake_decel * max(0.0, room)))
+        v = min(
+            v,
+            c.max_speed * max(0.0, min(1.0, scale)),
+            math.sqrt(2.0 * c.brake_decel * max(0.0, room)),
+        )
         if float(np.hypot(*total)) < 1e-6 or (infinite and v == 0.0 and abs(w) < 1e-3):
             # Cancelled field or boxed in head-on: turn in place towards more room.
             w = c.max_turn_rate * _freer_side(points)

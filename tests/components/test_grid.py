@@ -93,11 +93,12 @@ def test_world_shapes_and_unknown_obstacles():
     [
         ({"bounds": (0, 0, 0, 1), "polygons": [], "resolution": 0.1}, "bounds"),
         ({"bounds": (0, 0, 1, 1), "polygons": [], "resolution": 0.0}, "resolution"),
-        ({"bounds": (0, 0, 1, 1), "polygons": [], "resolution": 0.1, "inflate": -1},
-         "inflate"),
+        ({"bounds": (0, 0, 1, 1), "polygons": [], "resolution": 0.1, "inflate": -1}, "inflate"),
         ({"bounds": (0, 0, 1, 1), "polygons": [[(0, 0)]], "resolution": 0.1}, "polygon 0"),
-        ({"bounds": (0, 0, 1, 1), "polygons": [[(0, 0), (math.nan, 1)]], "resolution": 0.1},
-         "polygon 0"),
+        (
+            {"bounds": (0, 0, 1, 1), "polygons": [[(0, 0), (math.nan, 1)]], "resolution": 0.1},
+            "polygon 0",
+        ),
     ],
 )
 def test_bad_input_names_the_argument(kwargs, match):

@@ -275,9 +275,20 @@ def test_a_swapped_script_is_found_beside_the_user(tmp_path: Path) -> None:
     script = tmp_path / "my_layer.py"
     script.write_text("print('hi')\n")
     result = subprocess.run(
-        [sys.executable, str(ROOT / "run_all.py"), "--mode", "reactive", "--list",
-         "--swap", "reactive={python} my_layer.py {bus}"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=TIMEOUT)
+        [
+            sys.executable,
+            str(ROOT / "run_all.py"),
+            "--mode",
+            "reactive",
+            "--list",
+            "--swap",
+            "reactive={python} my_layer.py {bus}",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT,
+    )
     assert result.returncode == 0, result.stderr
     plan = json.loads(result.stdout)
     argv = next(c["argv"] for c in plan["components"] if c["name"] == "reactive")
@@ -340,8 +351,13 @@ def test_each_components_spec_reads_and_writes_what_its_launch_description_says(
 
     scenario = run_all.DEFAULT_SCENARIO[mode]
     ctx = run_all.Context(
-        python=sys.executable, connect="tcp/127.0.0.1:1", robot="r1", scenario=scenario,
-        sets=(), rtf=1.0, fixed=bool(load_scenario(scenario).task.points),
+        python=sys.executable,
+        connect="tcp/127.0.0.1:1",
+        robot="r1",
+        scenario=scenario,
+        sets=(),
+        rtf=1.0,
+        fixed=bool(load_scenario(scenario).task.points),
     )
     for comp in run_all.mode_components(mode):
         argv = run_all.resolve_command(comp, ctx)

@@ -76,7 +76,9 @@ def test_comparison_tables_have_errors_and_skipped() -> None:
 
 
 def test_reached_shows_the_ground_truth_count_beside_the_navigators() -> None:
-    runs = [_run("table2", "square", "radic", 1, reached=4, total=4, truth_reached=3),
-            _run("table2", "square", "radic", 2, reached=4, total=4, truth_reached=4)]
+    runs = [
+        _run("table2", "square", "radic", 1, reached=4, total=4, truth_reached=3),
+        _run("table2", "square", "radic", 2, reached=4, total=4, truth_reached=4),
+    ]
     (row,) = _rows(report.table2_markdown(runs))
     assert row["reached (truth)"] == "4/4 (3), 4/4 (4)"

@@ -89,7 +89,8 @@ def test_the_referee_uses_each_navigators_own_tolerance() -> None:
 
     eps = {}
     for mode in ("radic-only", "baseline"):
-        opts, scenario = run_all.resolve(run_all.parse_args(["--mode", mode, "--scenario",
-                                                              "square"]))
+        opts, scenario = run_all.resolve(
+            run_all.parse_args(["--mode", mode, "--scenario", "square"])
+        )
         eps[mode] = run_all.Launcher(opts=opts, scenario=scenario).progress.epsilon
     assert eps == {"radic-only": 0.15, "baseline": 0.4}

@@ -63,8 +63,7 @@ def test_scalars_give_floats_and_arrays_give_arrays():
 
 def test_array_and_scalar_paths_agree_to_the_bit():
     rng = np.random.default_rng(1)
-    a = np.concatenate((rng.uniform(-50.0, 50.0, 2000),
-                        np.arange(-8, 9) * math.pi, [0.0, -0.0]))
+    a = np.concatenate((rng.uniform(-50.0, 50.0, 2000), np.arange(-8, 9) * math.pi, [0.0, -0.0]))
     as_array = wrap_angle(a)
     as_scalars = np.array([wrap_angle(float(x)) for x in a])
     assert np.array_equal(as_array, as_scalars)

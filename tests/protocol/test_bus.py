@@ -8,7 +8,7 @@ import pytest
 
 from protocol import keys
 from protocol.bus import DropOldest, Fifo, Latest, MemoryBus, MemoryNetwork, ZenohBus, key_matches
-from protocol.messages import CmdVel, Plan, Pose
+from protocol.messages import CmdVel, Goal, Plan, Pose
 
 
 def cmd(t: float) -> CmdVel:
@@ -96,13 +96,15 @@ async def test_zenoh_delivery_query_liveliness_and_bad_input(router: str) -> Non
     a = ZenohBus.open("pub", connect=[router])
     b = ZenohBus.open("sub", connect=[router])
     try:
-        sub = b.subscribe(keys.cmd_vel(), CmdVel, Fifo())
+        # Goals are reliable (congestion control BLOCK), so a loaded machine drops none;
+        # cmd_vel is best effort and may lose some, which this test is not about.
+        sub = b.subscribe(keys.goal(), Goal, Fifo())
         b.serve(keys.pose(), lambda payload: Pose(t=2.0, x=1.0, y=-1.0, theta=0.0))
         b.ready()
         await a.wait_alive([("sub", "r1")], timeout=20)
-        a.publish_raw(keys.cmd_vel(), b"not msgpack \xc1")
+        a.publish_raw(keys.goal(), b"not msgpack \xc1")
         for i in range(50):
-            a.publish(keys.cmd_vel(), cmd(i))
+            a.publish(keys.goal(), Goal(t=float(i), x=0.0, y=0.0))
         got = [(await asyncio.wait_for(sub.get(), 20)).t for _ in range(50)]
         assert got == [float(i) for i in range(50)]
         assert sub.invalid == 1

@@ -233,3 +233,77 @@ def test_rejects_implausible_sensor_messages() -> None:
         m.Sonar,
         "angles",
     )
+
+
+def test_the_fast_path_accepts_exactly_what_the_reference_decoder_accepts():
+    """msgspec's path may only ever accept, and must agree with the Python reference
+    decoder on every payload: mutate every field of every sample into odd values."""
+    import math
+    import random
+
+    import msgpack
+
+    from protocol.errors import ProtocolError
+    from protocol.messages import _decode_fast
+
+    odd = [
+        None,
+        True,
+        False,
+        0,
+        -1,
+        7,
+        2**63,
+        -(2**63),
+        1.5,
+        -0.0,
+        math.nan,
+        math.inf,
+        -math.inf,
+        "x",
+        "",
+        b"\x00\x00\x80?",
+        b"\x00\x00\xc0\x7f",
+        [],
+        [1, 2.5],
+        [[1, 2]],
+        [[1, "a"]],
+        [math.nan],
+        [1e308, 1e308],
+        {"a": 1},
+        [True],
+        list(range(3)),
+    ]
+    rng = random.Random(4)
+    checked = 0
+    for sample in SAMPLES:
+        cls = type(sample)
+        base = sample.to_dict()
+        payloads = [base]
+        for name in base:
+            for value in odd:
+                payloads.append({**base, name: value})
+            payloads.append({k: v for k, v in base.items() if k != name})
+        for _ in range(40):
+            d = dict(base)
+            for name in rng.sample(sorted(base), k=min(2, len(base))):
+                d[name] = rng.choice(odd)
+            d[rng.choice(["extra", "zz"])] = rng.choice(odd)
+            payloads.append(d)
+        for d in payloads:
+            data = msgpack.packb(d, use_bin_type=True)
+            try:
+                ref = cls._decode_checked(data)
+            except ProtocolError as exc:
+                ref = exc
+            try:
+                fast = _decode_fast(cls, cls.__fast__, data)
+            except ProtocolError as exc:  # a constraint, after the types were accepted
+                assert type(exc) is type(ref), (cls.__name__, d, exc, ref)
+                continue
+            if fast is None:
+                continue
+            checked += 1
+            assert not isinstance(ref, Exception), (cls.__name__, d, ref)
+            assert fast == ref, (cls.__name__, d)
+    assert checked > 200

@@ -54,8 +54,7 @@ def doubler_spec(node: Doubler, policy=None, periodic=()) -> NodeSpec:
         outputs=[Output(keys.cmd_vel(R), CmdVel)],
         periodic=periodic,
         safe=node.stop,
-        queryables=[Queryable(keys.pose(R), Pose, lambda _p: Pose(t=1.0, x=2.0, y=3.0,
-                                                                  theta=0.0))],
+        queryables=[Queryable(keys.pose(R), Pose, lambda _p: Pose(t=1.0, x=2.0, y=3.0, theta=0.0))],
     )
 
 
@@ -128,10 +127,13 @@ async def test_malformed_payloads_are_counted_and_answered_never_handler_failure
 
     spec = doubler_spec(node)
     spec = NodeSpec(
-        name=spec.name, robot=R,
-        inputs=[Input(keys.reactive_cmd_vel(R), CmdVel, node.on_cmd, Fifo(),
-                      on_invalid=on_invalid)],
-        outputs=spec.outputs, safe=spec.safe,
+        name=spec.name,
+        robot=R,
+        inputs=[
+            Input(keys.reactive_cmd_vel(R), CmdVel, node.on_cmd, Fifo(), on_invalid=on_invalid)
+        ],
+        outputs=spec.outputs,
+        safe=spec.safe,
     )
     async with Running(spec) as r:
         for payload in (b"\xc1", b"\x80", b"\x93\x01\x02\x03"):
@@ -147,9 +149,12 @@ async def test_an_undeclared_output_is_a_handler_failure():
     def rogue(msg: CmdVel) -> Out:
         return [(keys.plan(R), msg)]
 
-    spec = NodeSpec(name="rogue", robot=R,
-                    inputs=[Input(keys.reactive_cmd_vel(R), CmdVel, rogue)],
-                    outputs=[Output(keys.cmd_vel(R), CmdVel)])
+    spec = NodeSpec(
+        name="rogue",
+        robot=R,
+        inputs=[Input(keys.reactive_cmd_vel(R), CmdVel, rogue)],
+        outputs=[Output(keys.cmd_vel(R), CmdVel)],
+    )
     async with Running(spec) as r:
         r.probe.publish(keys.reactive_cmd_vel(R), CmdVel(t=0.0, v=0.1, w=0.0))
     assert r.runner.errors == 1 and r.runner.published == 0
@@ -178,8 +183,9 @@ async def test_a_timer_paces_itself_and_finishes_the_node():
             return [], None
         return [(keys.cmd_vel(R), CmdVel(t=float(len(calls)), v=0.0, w=0.0))], now + 0.01
 
-    spec = NodeSpec(name="ticker", robot=R, outputs=[Output(keys.cmd_vel(R), CmdVel)],
-                    timers=[Timer(tick)])
+    spec = NodeSpec(
+        name="ticker", robot=R, outputs=[Output(keys.cmd_vel(R), CmdVel)], timers=[Timer(tick)]
+    )
     net = MemoryNetwork()
     probe = MemoryBus("probe", R, network=net)
     out = probe.subscribe(keys.cmd_vel(R), CmdVel, Fifo())
@@ -198,9 +204,12 @@ async def test_loop_inputs_await_and_run_one_at_a_time_in_order():
         order.append(f"end {msg.left}")
         return [(keys.cmd_vel(R), CmdVel(t=msg.t, v=0.0, w=0.0))]
 
-    spec = NodeSpec(name="slow", robot=R,
-                    inputs=[Input(keys.encoders(R), Encoders, slow, Fifo(), on_loop=True)],
-                    outputs=[Output(keys.cmd_vel(R), CmdVel)])
+    spec = NodeSpec(
+        name="slow",
+        robot=R,
+        inputs=[Input(keys.encoders(R), Encoders, slow, Fifo(), on_loop=True)],
+        outputs=[Output(keys.cmd_vel(R), CmdVel)],
+    )
     async with Running(spec) as r:
         out = r.probe.subscribe(keys.cmd_vel(R), CmdVel, Fifo())
         for i in range(3):
@@ -225,8 +234,21 @@ def test_a_spec_refuses_a_handler_of_the_wrong_kind():
 
 def test_both_buses_satisfy_the_bus_protocol():
     assert isinstance(MemoryBus(), Bus)
-    for name in ("publish", "listen", "subscribe", "serve", "request", "ready", "matched",
-                 "wait_alive", "aclose", "remap", "stats", "publish_raw", "alive"):
+    for name in (
+        "publish",
+        "listen",
+        "subscribe",
+        "serve",
+        "request",
+        "ready",
+        "matched",
+        "wait_alive",
+        "aclose",
+        "remap",
+        "stats",
+        "publish_raw",
+        "alive",
+    ):
         assert callable(getattr(ZenohBus, name)), name
 
 
@@ -282,11 +304,11 @@ async def test_zenoh_dispatch_thread_handles_a_burst_from_several_threads(router
         assert mine == sorted(mine) and len(mine) == 200
 
 
-@pytest.mark.parametrize(("policy", "handled"), [
-    (Latest(), [0.0, 3.0]), (DropOldest(2), [0.0, 2.0, 3.0]), (Fifo(), [0.0, 1.0, 2.0, 3.0])])
-async def test_the_policy_skips_what_newer_samples_superseded_while_a_handler_ran(
-    policy, handled
-):
+@pytest.mark.parametrize(
+    ("policy", "handled"),
+    [(Latest(), [0.0, 3.0]), (DropOldest(2), [0.0, 2.0, 3.0]), (Fifo(), [0.0, 1.0, 2.0, 3.0])],
+)
+async def test_the_policy_skips_what_newer_samples_superseded_while_a_handler_ran(policy, handled):
     """The first handler's outputs loop back to its own input while it still runs (the
     memory bus delivers inside publish), so three samples queue behind it."""
     seen: list[float] = []
@@ -298,8 +320,12 @@ async def test_the_policy_skips_what_newer_samples_superseded_while_a_handler_ra
             return [(k, CmdVel(t=t, v=0.0, w=0.0)) for t in (1.0, 2.0, 3.0)]
         return []
 
-    spec = NodeSpec(name="backlog", robot=R, inputs=[Input(k, CmdVel, handler, policy)],
-                    outputs=[Output(k, CmdVel)])
+    spec = NodeSpec(
+        name="backlog",
+        robot=R,
+        inputs=[Input(k, CmdVel, handler, policy)],
+        outputs=[Output(k, CmdVel)],
+    )
     async with Running(spec) as r:
         r.probe.publish(k, CmdVel(t=0.0, v=0.0, w=0.0))
     assert seen == handled

@@ -39,8 +39,9 @@ def run(name, overrides=None, points=None, visited=None, **cfg):
     sim = Simulation(scenario=sc)
     spec, task = sc.robots[0], sc.task
     nav = NavigationRadic(
-        config=NavConfig(speed=task.speed, epsilon=task.epsilon,
-                         floating_points=task.floating_points, **cfg),
+        config=NavConfig(
+            speed=task.speed, epsilon=task.epsilon, floating_points=task.floating_points, **cfg
+        ),
         geometry=WheelGeometry.from_params(spec.params.to_dict()),
         start_pose=spec.start,
     )
@@ -59,14 +60,20 @@ def run(name, overrides=None, points=None, visited=None, **cfg):
                 msg = Sonar(t=o.t, **o.data) if o.kind == "sonar" else Scan(t=o.t, **o.data)
                 rv, rw = reactive.step(msg)
                 if o.kind == "scan":
-                    fov = (msg.angle_min,
-                           msg.angle_min + msg.angle_increment * (len(msg.ranges) - 1))
-                    nav.on_ranges(o.t, "laser", scan_points(msg.ranges, msg.angle_min,
-                                                            msg.angle_increment, msg.range_max),
-                                  fov)
+                    fov = (
+                        msg.angle_min,
+                        msg.angle_min + msg.angle_increment * (len(msg.ranges) - 1),
+                    )
+                    nav.on_ranges(
+                        o.t,
+                        "laser",
+                        scan_points(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_max),
+                        fov,
+                    )
                 else:
-                    nav.on_ranges(o.t, "sonar", sonar_points(msg.angles, msg.ranges, msg.fov,
-                                                             msg.range_max))
+                    nav.on_ranges(
+                        o.t, "sonar", sonar_points(msg.angles, msg.ranges, msg.fov, msg.range_max)
+                    )
                 v, w, ev = nav.on_reactive(t=o.t, v=rv, w=rw)
                 events += ev
                 if visited is not None:
@@ -104,8 +111,9 @@ def test_floating_points_and_segment_pursuit_each_reduce_triangle_cross_track_er
     rms, kinds = {}, {}
     for cell, (overrides, cfg) in cells.items():
         kinds[cell] = []
-        events, _, contacts, _, rms[cell], _ = run("triangle", {**sets, **overrides},
-                                                   visited=kinds[cell], **cfg)
+        events, _, contacts, _, rms[cell], _ = run(
+            "triangle", {**sets, **overrides}, visited=kinds[cell], **cfg
+        )
         assert [e.index for e in events if e.kind == "reached"] == [0, 1, 2]
         assert contacts == 0
     fp_kinds = ["plan", "outgoing", "incoming", "plan", "outgoing", "incoming", "plan"]

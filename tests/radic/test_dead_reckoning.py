@@ -9,16 +9,25 @@ import pytest
 from radic.dead_reckoning import DeadReckoning, WheelGeometry
 
 GEOM = WheelGeometry(
-    wheel_diameter_left=0.2, wheel_diameter_right=0.2, gear_ratio_left=2.0,
-    gear_ratio_right=2.0, counts_per_rev=500, wheel_base=0.4,
+    wheel_diameter_left=0.2,
+    wheel_diameter_right=0.2,
+    gear_ratio_left=2.0,
+    gear_ratio_right=2.0,
+    counts_per_rev=500,
+    wheel_base=0.4,
 )
 C = math.pi * 0.2 / (2.0 * 500)  # c_m [m per count]
 
 
 def test_conversion_factor_is_pi_d_over_n_ce():
     assert GEOM.c_m_left == pytest.approx(C)
-    g = WheelGeometry(wheel_diameter_left=0.1, wheel_diameter_right=0.3, counts_per_rev=100,
-                      gear_ratio_left=1.0, gear_ratio_right=4.0)
+    g = WheelGeometry(
+        wheel_diameter_left=0.1,
+        wheel_diameter_right=0.3,
+        counts_per_rev=100,
+        gear_ratio_left=1.0,
+        gear_ratio_right=4.0,
+    )
     assert g.c_m_left == pytest.approx(math.pi * 0.1 / 100)
     assert g.c_m_right == pytest.approx(math.pi * 0.3 / (4.0 * 100))
 
@@ -83,8 +92,13 @@ def test_arc_follows_the_paper_sums():
 
 def test_geometry_from_params_and_round_trip():
     g = WheelGeometry.from_params(
-        {"wheel_diameter": 0.195, "wheel_base": 0.33, "counts_per_rev": 500, "gear_ratio": 19.7,
-         "max_speed": 1.2}
+        {
+            "wheel_diameter": 0.195,
+            "wheel_base": 0.33,
+            "counts_per_rev": 500,
+            "gear_ratio": 19.7,
+            "max_speed": 1.2,
+        }
     )
     assert g.gear_ratio_left == g.gear_ratio_right == 19.7
     assert WheelGeometry.from_dict(g.to_dict()) == g

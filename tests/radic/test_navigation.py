@@ -95,46 +95,63 @@ def test_convert_goal_map_to_odom_with_start_pose_and_ordered_blocking():
 
 
 def test_floating_point_placement():
-    seq = floating_sequence([(0, 0), (2, 0), (2, 2)], speed=0.2, c=0.15, floating=True,
-                            type2=True)
+    seq = floating_sequence([(0, 0), (2, 0), (2, 2)], speed=0.2, c=0.15, floating=True, type2=True)
     kinds = [(p.kind, p.index) for p in seq]
-    assert kinds == [("plan", 0), ("outgoing", 0), ("incoming", 1), ("plan", 1),
-                     ("outgoing", 1), ("incoming", 2), ("plan", 2)]
+    assert kinds == [
+        ("plan", 0),
+        ("outgoing", 0),
+        ("incoming", 1),
+        ("plan", 1),
+        ("outgoing", 1),
+        ("incoming", 2),
+        ("plan", 2),
+    ]
     f = 0.15 + 0.2
     assert (seq[1].x, seq[1].y) == pytest.approx((f, 0.0))  # O_1 = P_1 + f unit(P_2-P_1)
     assert (seq[2].x, seq[2].y) == pytest.approx((2 - f, 0.0))  # I_2 = P_2 - f unit(P_2-P_1)
     assert (seq[4].x, seq[4].y) == pytest.approx((2.0, f))
     assert (seq[5].x, seq[5].y) == pytest.approx((2.0, 2 - f))
     # a 90 degree turn is not in (90, 270): no type 2; a sharp turn is
-    tri = floating_sequence([(0, 0), (3, 0.75), (0, 0.75), (0, 0)], speed=0.2, c=0.15,
-                            floating=True, type2=True)
+    tri = floating_sequence(
+        [(0, 0), (3, 0.75), (0, 0.75), (0, 0)], speed=0.2, c=0.15, floating=True, type2=True
+    )
     assert [(p.kind, p.index) for p in tri if p.kind == "outgoing2"] == [("outgoing2", 1)]
     assert math.degrees(turn_angle((1, 0), (0, 1))) == pytest.approx(90)
     # the robot's position acts as a virtual first point
-    first = floating_sequence([(3, 0.75), (0, 0.75)], speed=0.2, c=0.15, floating=True,
-                              type2=True, start=(0.0, 0.0))
+    first = floating_sequence(
+        [(3, 0.75), (0, 0.75)], speed=0.2, c=0.15, floating=True, type2=True, start=(0.0, 0.0)
+    )
     assert [(p.kind, p.index) for p in first] == [
-        ("outgoing", -1), ("incoming", 0), ("plan", 0), ("outgoing2", 0), ("outgoing", 0),
-        ("incoming", 1), ("plan", 1)]
+        ("outgoing", -1),
+        ("incoming", 0),
+        ("plan", 0),
+        ("outgoing2", 0),
+        ("outgoing", 0),
+        ("incoming", 1),
+        ("plan", 1),
+    ]
     # short segments get no floating points
     short = floating_sequence([(0, 0), (0.5, 0)], speed=0.2, c=0.15, floating=True)
     assert [p.kind for p in short] == ["plan", "plan"]
     assert [p.kind for p in floating_sequence(SQUARE, speed=0.2, c=0.1, floating=False)] == [
-        "plan"] * 5
+        "plan"
+    ] * 5
 
 
 def test_type2_point_is_placed_along_heading_on_activation():
     cfg = NavConfig(floating_points=True, floating_type2=True)
     ad = NavigationAdapter(config=cfg, start_pose=(0.0, 0.0, 0.0))
-    goals = ad.convert_goal(NavPlan(1, ((0, 0), (3, 0.75), (0, 0.75)), 0.2), OrderedBlocking(),
-                            None)
+    goals = ad.convert_goal(
+        NavPlan(1, ((0, 0), (3, 0.75), (0, 0.75)), 0.2), OrderedBlocking(), None
+    )
     o2 = next(g for g in goals if g.value.kind == "outgoing2")
     assert not o2.value.placed and not o2.conditions[0](o2, NavState(0, 3, 0.75, 0))
     o2.blocked_by = set()
     ad.update_goal(o2, None, None, NavState(5.0, 2.9, 0.7, 0.25))
     f = 0.15 + 0.2
-    assert (o2.value.ox, o2.value.oy) == pytest.approx((3 + f * math.cos(0.25),
-                                                        0.75 + f * math.sin(0.25)))
+    assert (o2.value.ox, o2.value.oy) == pytest.approx(
+        (3 + f * math.cos(0.25), 0.75 + f * math.sin(0.25))
+    )
     assert o2.conditions[0].eps == cfg.floating_epsilon
 
 
@@ -163,9 +180,13 @@ def test_closed_loop_square_reached_in_order(speed):
     robot = Unicycle(GEOM)
     nav.submit_plan(t=0.0, plan_id=7, points=SQUARE, speed=speed)
     ws = []
-    events, t, max_v = drive(nav, robot, t_max=200.0,
-                             w_r=lambda t: 0.3 * math.sin(1.7 * t),
-                             on_step=lambda t, v, w: ws.append(w))
+    events, t, max_v = drive(
+        nav,
+        robot,
+        t_max=200.0,
+        w_r=lambda t: 0.3 * math.sin(1.7 * t),
+        on_step=lambda t, v, w: ws.append(w),
+    )
     reached = [e.index for e in events if e.kind == "reached"]
     assert reached == [0, 1, 2, 3, 4]
     assert events[-1].kind == "done" and events[-1].plan_id == 7
@@ -174,12 +195,18 @@ def test_closed_loop_square_reached_in_order(speed):
     # no oscillation: perimeter 6 m, at most a few per cent longer
     assert robot.dist < 6.0 * 1.03
     assert t < 6.0 / speed * 1.25
-    assert nav.status() == {"plan_id": 7, "active": None, "remaining": 0, "reached": 5,
-                            "skipped": 0}
+    assert nav.status() == {
+        "plan_id": 7,
+        "active": None,
+        "remaining": 0,
+        "reached": 5,
+        "skipped": 0,
+    }
 
 
 def cross_track(p, poly):
     """Distance [m] from point p to the polyline ``poly``."""
+
     def seg(a, b):
         dx, dy = b[0] - a[0], b[1] - a[1]
         n = dx * dx + dy * dy
@@ -213,10 +240,20 @@ def test_closed_loop_triangle_with_floating_points():
     # looser eps' for floating points
     plain, fp = runs[False][0], runs[True][0]
     assert [(r.goal.value.kind, r.goal.value.index) for r in plain] == [
-        ("plan", i) for i in range(4)]
+        ("plan", i) for i in range(4)
+    ]
     assert [(r.goal.value.kind, r.goal.value.index) for r in fp] == [
-        ("plan", 0), ("outgoing", 0), ("incoming", 1), ("plan", 1), ("outgoing", 1),
-        ("incoming", 2), ("plan", 2), ("outgoing", 2), ("incoming", 3), ("plan", 3)]
+        ("plan", 0),
+        ("outgoing", 0),
+        ("incoming", 1),
+        ("plan", 1),
+        ("outgoing", 1),
+        ("incoming", 2),
+        ("plan", 2),
+        ("outgoing", 2),
+        ("incoming", 3),
+        ("plan", 3),
+    ]
     cfg = runs[True][2]
     for r in fp:
         assert r.reason == "within"
@@ -231,8 +268,7 @@ def test_closed_loop_triangle_with_floating_points():
             assert math.dist((p.ox, p.oy), tri[p.index]) == pytest.approx(f)
     # with floating points (as configured: each pulls along its leg, floating_lookahead)
     # the path keeps closer to the legs; measured RMS 0.055 -> 0.035 m
-    rms = {k: math.sqrt(np.mean([cross_track(p, tri) ** 2 for p in v[1]]))
-           for k, v in runs.items()}
+    rms = {k: math.sqrt(np.mean([cross_track(p, tri) ** 2 for p in v[1]])) for k, v in runs.items()}
     assert rms[True] < 0.8 * rms[False]
 
 
@@ -250,8 +286,7 @@ def test_start_pose_is_respected_in_closed_loop():
 
 
 def test_goal_timeout_skips_with_event():
-    nav = NavigationRadic(config=NavConfig(goal_timeout=5.0), geometry=GEOM,
-                          start_pose=(0, 0, 0))
+    nav = NavigationRadic(config=NavConfig(goal_timeout=5.0), geometry=GEOM, start_pose=(0, 0, 0))
     nav.on_encoders(0.0, 0, 0)
     nav.submit_plan(t=0.0, plan_id=3, points=[(5.0, 0.0), (-5.0, 0.0), (0.1, 0.0)], speed=0.2)
     events = []
@@ -268,12 +303,16 @@ def test_goal_timeout_skips_with_event():
         events += nav.on_reactive(t=t, v=0.3, w=0.0)[2]
         t += 0.5
     assert [(e.kind, e.index, e.t) for e in events[1:]] == [
-        ("skipped", 1, 11.0), ("reached", 2, 11.0), ("done", None, 11.0)]
+        ("skipped", 1, 11.0),
+        ("reached", 2, 11.0),
+        ("done", None, 11.0),
+    ]
 
 
 def test_avoid_past_repulsors_decay_and_are_removed():
-    cfg = NavConfig(avoid_past=True, avoid_past_decay=2.0, avoid_past_min_strength=0.1,
-                    avoid_past_spacing=0.2)
+    cfg = NavConfig(
+        avoid_past=True, avoid_past_decay=2.0, avoid_past_min_strength=0.1, avoid_past_spacing=0.2
+    )
     ad = NavigationAdapter(config=cfg, start_pose=(0, 0, 0))
     ad.pursuing = True  # as while a plan is in progress
     from radic.core import Radic
@@ -311,8 +350,7 @@ def test_repulsors_never_block_plan_points(append):
 
     def check(t, v, w):
         memory = nav.core.memory
-        superseded.extend(r.goal.value.kind for r in nav.core.removed
-                          if r.condition is None)
+        superseded.extend(r.goal.value.kind for r in nav.core.removed if r.condition is None)
         for g in memory:
             if g.value.kind == "repulsor":
                 assert g.active and not g.ordered
@@ -328,7 +366,11 @@ def test_repulsors_never_block_plan_points(append):
     nav.submit_plan(t=0.0, plan_id=1, points=[(1.5, 0.0), (1.5, 1.5), (0.0, 1.5)], speed=0.2)
     events, t, _ = drive(nav, robot, t_max=120.0, on_step=check)
     assert [(e.kind, e.index) for e in events] == [
-        ("reached", 0), ("reached", 1), ("reached", 2), ("done", None)]
+        ("reached", 0),
+        ("reached", 1),
+        ("reached", 2),
+        ("done", None),
+    ]
     reps = [g for g in nav.core.memory if g.value.kind == "repulsor"]
     assert len(reps) >= 10  # 4.3 m driven, one per 0.3 m, none decayed yet
     # a new plan arrives with the repulsors in M: they stay, and do not delay it
@@ -345,12 +387,15 @@ def test_repulsors_never_block_plan_points(append):
 
 @pytest.mark.parametrize(
     ("points", "reason"),
-    [([], "no points"), ([(0.0, float("nan"))], "not finite"),
-     ([(0.0, 0.0)] * 11, "max_plan_points"), ([(0.0, float("inf"))], "not finite")],
+    [
+        ([], "no points"),
+        ([(0.0, float("nan"))], "not finite"),
+        ([(0.0, 0.0)] * 11, "max_plan_points"),
+        ([(0.0, float("inf"))], "not finite"),
+    ],
 )
 def test_bad_plans_are_rejected_and_current_plan_kept(points, reason):
-    nav = NavigationRadic(config=NavConfig(max_plan_points=10), geometry=GEOM,
-                          start_pose=(0, 0, 0))
+    nav = NavigationRadic(config=NavConfig(max_plan_points=10), geometry=GEOM, start_pose=(0, 0, 0))
     nav.on_encoders(0.0, 0, 0)
     assert nav.submit_plan(t=0.0, plan_id=1, points=[(2.0, 0.0)]) == []
     nav.on_reactive(t=0.0, v=0.2, w=0.0)
@@ -364,8 +409,9 @@ def test_bad_plans_are_rejected_and_current_plan_kept(points, reason):
 
 def test_new_plan_replaces_or_appends():
     for append, expect in ((False, 1), (True, 3)):
-        nav = NavigationRadic(config=NavConfig(append_plans=append), geometry=GEOM,
-                              start_pose=(0, 0, 0))
+        nav = NavigationRadic(
+            config=NavConfig(append_plans=append), geometry=GEOM, start_pose=(0, 0, 0)
+        )
         nav.submit_plan(t=0.0, plan_id=1, points=[(2.0, 0.0), (3.0, 0.0)])
         nav.on_reactive(t=0.0, v=0.2, w=0.0)
         nav.submit_plan(t=0.1, plan_id=2, points=[(0.0, 2.0)])
@@ -378,8 +424,9 @@ def test_new_plan_replaces_or_appends():
 def test_two_plans_before_one_update_are_not_lost():
     # append: both plans queue; replace: the first is reported as superseded
     for append, expect in ((True, 3), (False, 1)):
-        nav = NavigationRadic(config=NavConfig(append_plans=append), geometry=GEOM,
-                              start_pose=(0, 0, 0))
+        nav = NavigationRadic(
+            config=NavConfig(append_plans=append), geometry=GEOM, start_pose=(0, 0, 0)
+        )
         assert nav.submit_plan(t=0.0, plan_id=1, points=[(2.0, 0.0), (3.0, 0.0)]) == []
         events = nav.submit_plan(t=0.0, plan_id=2, points=[(0.0, 2.0)])
         nav.on_reactive(t=0.0, v=0.2, w=0.0)
@@ -450,11 +497,17 @@ def test_clear_of_moves_only_blocked_goals():
     x, y = clear_of(2.05 - 3.0, 0.05, behind, 0.3, 0.45, 0.6)
     assert (x + 3.0, y) == pytest.approx((2.05 + 0.45, 0.05))
     # only places in the sensor's field of view count
-    assert clear_of(2.05 - 3.0, 0.05, behind, 0.3, 0.45, 0.6,
-                    fov=(-0.5, 0.5)) == (2.05 - 3.0, 0.05)
+    assert clear_of(2.05 - 3.0, 0.05, behind, 0.3, 0.45, 0.6, fov=(-0.5, 0.5)) == (2.05 - 3.0, 0.05)
     # a wall in front of a clear place hides it
-    assert clear_of(2.05 - 3.0, 0.05, behind, 0.3, 0.45, 0.6,
-                    occluders=np.array([(-0.3, 0.02 * i) for i in range(-10, 11)])) != (x, y)
+    assert clear_of(
+        2.05 - 3.0,
+        0.05,
+        behind,
+        0.3,
+        0.45,
+        0.6,
+        occluders=np.array([(-0.3, 0.02 * i) for i in range(-10, 11)]),
+    ) != (x, y)
     assert clear_of(2.4, 0.0, box, 0.3, 0.45, 0.6) == (2.4, 0.0)  # 0.38 m: reachable
     assert clear_of(1.0, 1.0, np.zeros((0, 2)), 0.3, 0.45, 0.6) == (1.0, 1.0)
     assert clear_of(2.05, 0.05, box, 0.3, 0.45, 0.2) == (2.05, 0.05)  # too far: kept
@@ -490,8 +543,9 @@ def test_navigator_guard_and_blocked_goal_with_range_data():
     v, _, _ = nav.on_reactive(t=0.2, v=0.3, w=0.0)
     assert v == 0.0  # the guard refuses the wall
     # range data older than guard_max_age is not used
-    assert nav.on_reactive(t=0.2 + nav.config.guard_max_age + 0.1, v=0.3,
-                           w=0.0)[0] == pytest.approx(0.2)
+    assert nav.on_reactive(t=0.2 + nav.config.guard_max_age + 0.1, v=0.3, w=0.0)[
+        0
+    ] == pytest.approx(0.2)
 
 
 def test_blocked_goal_is_moved_reached_and_reported():
@@ -513,8 +567,11 @@ def test_blocked_goal_is_moved_reached_and_reported():
 
 
 def test_avoid_past_leaves_the_reactive_command_alone_without_a_plan():
-    nav = NavigationRadic(config=NavConfig(avoid_past=True, avoid_past_spacing=0.05),
-                          geometry=GEOM, start_pose=(0, 0, 0))
+    nav = NavigationRadic(
+        config=NavConfig(avoid_past=True, avoid_past_spacing=0.05),
+        geometry=GEOM,
+        start_pose=(0, 0, 0),
+    )
     ticks = 0
     for k in range(40):  # wander 2 m with no plan: nothing may be laid or steer
         ticks += 200

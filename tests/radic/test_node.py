@@ -75,7 +75,10 @@ async def test_pass_through_without_plan_one_cmd_per_command():
             await h.send(keys.reactive_cmd_vel(R), CmdVel(t=0.1 * (i + 1), v=v, w=w))
         cmds = h.drain(h.cmd)
         assert [(c.t, c.v, c.w) for c in cmds] == [
-            (0.1, 0.3, 0.1), (pytest.approx(0.2), 0.25, -0.2), (pytest.approx(0.3), 0.0, 0.4)]
+            (0.1, 0.3, 0.1),
+            (pytest.approx(0.2), 0.25, -0.2),
+            (pytest.approx(0.3), 0.0, 0.4),
+        ]
         assert h.drain(h.compass)[0].theta == pytest.approx(0.0)
 
 
@@ -91,7 +94,8 @@ async def test_plan_steers_and_events_and_status_and_pose():
         assert st and st[0].plan_id == 0  # first periodic status came before the plan
         pose = await h.world.request(keys.pose(R), Pose)
         assert (pose.x, pose.y, pose.theta, pose.frame) == pytest.approx(
-            (1.0, 2.0, math.pi / 2, "map"))
+            (1.0, 2.0, math.pi / 2, "map")
+        )
         # drive 1 m along +x of the map: the robot has turned (simulate by ticks) --
         # instead feed a plan point we are within: a new plan replaces the old one
         await h.send(keys.plan(R), Plan(t=0.2, plan_id=5, points=((1.05, 2.0), (5.0, 5.0))))
@@ -110,14 +114,19 @@ async def test_rejected_plans_name_the_reason_and_keep_current():
         await h.send(keys.plan(R), Plan(t=0.3, plan_id=3, points=((0.0, 0.0),) * 4))
         # what the codec refuses (NaN from a foreign client, garbage) is counted and
         # answered with a rejected event that names the field
-        nan_plan = msgpack.packb({"t": 0.35, "plan_id": 4, "frame": "map",
-                                  "points": [[float("nan"), 0.0]]})
+        nan_plan = msgpack.packb(
+            {"t": 0.35, "plan_id": 4, "frame": "map", "points": [[float("nan"), 0.0]]}
+        )
         h.world.publish_raw(keys.plan(R), nan_plan)
         h.world.publish_raw(keys.plan(R), b"\x93\x01\x02")
         await h.settle()
         ev = h.drain(h.events)
         assert [(e.plan_id, e.kind) for e in ev] == [
-            (2, "rejected"), (3, "rejected"), (-1, "rejected"), (-1, "rejected")]
+            (2, "rejected"),
+            (3, "rejected"),
+            (-1, "rejected"),
+            (-1, "rejected"),
+        ]
         assert "no points" in ev[0].reason and "max_plan_points" in ev[1].reason
         assert "points" in ev[2].reason and "finite" in ev[2].reason
         assert "not valid msgpack" in ev[3].reason and ev[3].t == pytest.approx(0.3)
@@ -150,8 +159,19 @@ async def test_field_detector_publishes_when_configured():
 
 def test_configure_from_scenario_and_flags():
     args = build_parser().parse_args(
-        ["--scenario", "triangle", "--set", "speed=0.05", "--set", "floating_points=true",
-         "--goal-timeout", "30", "--epsilon", "0.2"])
+        [
+            "--scenario",
+            "triangle",
+            "--set",
+            "speed=0.05",
+            "--set",
+            "floating_points=true",
+            "--goal-timeout",
+            "30",
+            "--epsilon",
+            "0.2",
+        ]
+    )
     kw = configure(args)
     cfg = kw["nav_config"]
     assert cfg.speed == 0.05 and cfg.floating_points and cfg.goal_timeout == 30.0
@@ -175,14 +195,21 @@ async def test_range_data_feeds_the_guard():
     # alone, then by the laser: the plan's goal is behind it, the reactive layer
     # cruises, RADIC must not drive on.
     def sonar(t, ranges):
-        return Sonar(t=t, angles=(0.0, math.pi / 2), ranges=ranges, fov=0.26,
-                     range_min=0.02, range_max=5.0)
+        return Sonar(
+            t=t, angles=(0.0, math.pi / 2), ranges=ranges, fov=0.26, range_min=0.02, range_max=5.0
+        )
 
     n = 61
     angles = [-0.5 + i / (n - 1) for i in range(n)]
     ranges = [min(4.0, 0.35 / math.cos(a)) for a in angles]
-    scan = Scan(t=0.3, angle_min=-0.5, angle_increment=1.0 / (n - 1), range_min=0.02,
-                range_max=8.0, ranges=tuple(ranges))
+    scan = Scan(
+        t=0.3,
+        angle_min=-0.5,
+        angle_increment=1.0 / (n - 1),
+        range_min=0.02,
+        range_max=8.0,
+        ranges=tuple(ranges),
+    )
     async with Harness(["--start", "0,0,0", "--speed", "0.2"]) as h:
         await h.send(keys.encoders(R), Encoders(t=0.0, left=0, right=0))
         await h.send(keys.plan(R), Plan(t=0.0, plan_id=1, points=((3.0, 0.0),)))
@@ -216,12 +243,19 @@ def test_bad_process_settings_are_rejected_naming_the_flag():
 
     from tests.conftest import ROOT
 
-    for argv, needle in ((["--silence-timeout", "-1"], "--silence-timeout"),
-                         (["--status-period", "nan"], "--status-period"),
-                         (["--goal-timeout", "-1"], "--goal-timeout"),
-                         (["--max-plan-points", "0"], "max_plan_points")):
-        proc = subprocess.run([sys.executable, "-m", "radic", "--connect", "tcp/127.0.0.1:1",
-                               *argv], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    for argv, needle in (
+        (["--silence-timeout", "-1"], "--silence-timeout"),
+        (["--status-period", "nan"], "--status-period"),
+        (["--goal-timeout", "-1"], "--goal-timeout"),
+        (["--max-plan-points", "0"], "max_plan_points"),
+    ):
+        proc = subprocess.run(
+            [sys.executable, "-m", "radic", "--connect", "tcp/127.0.0.1:1", *argv],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert proc.returncode == 2, (argv, proc.stderr)
         assert needle in proc.stderr, (argv, proc.stderr)
 
@@ -238,10 +272,15 @@ async def test_compass_only_while_someone_listens():
 
 
 async def test_a_fresh_laser_replaces_the_sonar_and_a_stale_one_falls_back_to_it():
-    sonar = Sonar(t=0.1, angles=(0.0,), ranges=(0.3,), fov=0.26, range_min=0.02,
-                  range_max=5.0)
-    scan = Scan(t=0.2, angle_min=-0.5, angle_increment=0.5, range_min=0.02, range_max=8.0,
-                ranges=(4.0, 4.0, 4.0))
+    sonar = Sonar(t=0.1, angles=(0.0,), ranges=(0.3,), fov=0.26, range_min=0.02, range_max=5.0)
+    scan = Scan(
+        t=0.2,
+        angle_min=-0.5,
+        angle_increment=0.5,
+        range_min=0.02,
+        range_max=8.0,
+        ranges=(4.0, 4.0, 4.0),
+    )
     async with Harness(["--start", "0,0,0"]) as h:
         age = h.node.nav.config.guard_max_age
         await h.send(keys.sonar(R), sonar)

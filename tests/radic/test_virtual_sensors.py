@@ -32,8 +32,12 @@ def test_compass_heading_from_dead_reckoning():
 
 
 def test_field_strength_by_distance_to_nearest_point():
-    f = FieldRadic(geometry=GEOM, start_pose=(1.0, 1.0, math.pi / 2),
-                   points=[FieldPoint(1.0, 3.0, 1.0), FieldPoint(4.0, 1.0, 0.8)], falloff=0.5)
+    f = FieldRadic(
+        geometry=GEOM,
+        start_pose=(1.0, 1.0, math.pi / 2),
+        points=[FieldPoint(1.0, 3.0, 1.0), FieldPoint(4.0, 1.0, 0.8)],
+        falloff=0.5,
+    )
     f.on_encoders(0.0, 0, 0)
     r = f.read(0.0)
     assert r.distance == pytest.approx(2.0)  # nearest: (1, 3)

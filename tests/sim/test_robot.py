@@ -14,8 +14,9 @@ from sim.world import World
 
 def open_world(start=(0.0, 0.0, 0.0), **robot_kw) -> tuple[World, object]:
     world = World(spec=WorldSpec(bounds=(-20.0, -20.0, 20.0, 20.0)))
-    robot = world.add_robot(RobotSpec(id="r1", start=start, **robot_kw),
-                            rng=np.random.default_rng(1))
+    robot = world.add_robot(
+        RobotSpec(id="r1", start=start, **robot_kw), rng=np.random.default_rng(1)
+    )
     return world, robot
 
 
@@ -144,10 +145,12 @@ def test_odometry_error_makes_dead_reckoning_drift_over_a_4m_square():
 
 
 def test_odometry_error_is_seeded():
-    a = _square_drift(OdometryError(enabled=True, wheel_diameter_ratio=1.0,
-                                    wheel_base_ratio=1.0, noise=0.01))
-    b = _square_drift(OdometryError(enabled=True, wheel_diameter_ratio=1.0,
-                                    wheel_base_ratio=1.0, noise=0.01))
+    a = _square_drift(
+        OdometryError(enabled=True, wheel_diameter_ratio=1.0, wheel_base_ratio=1.0, noise=0.01)
+    )
+    b = _square_drift(
+        OdometryError(enabled=True, wheel_diameter_ratio=1.0, wheel_base_ratio=1.0, noise=0.01)
+    )
     assert a == b and a > 0
 
 

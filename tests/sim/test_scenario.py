@@ -47,8 +47,7 @@ def test_every_shipped_scenario_loads_and_round_trips(name):
 
 def test_geometric_trajectories_are_the_papers_points_in_metres():
     assert load_scenario("s-shape").task.points == ((0.5, 0.0), (2.0, 1.5), (3.0, 1.5))
-    assert load_scenario("square").task.points == ((1.5, 0.0), (1.5, 1.5), (0.0, 1.5),
-                                                   (0.0, 0.0))
+    assert load_scenario("square").task.points == ((1.5, 0.0), (1.5, 1.5), (0.0, 1.5), (0.0, 0.0))
     assert load_scenario("triangle").task.points == ((3.0, 0.75), (0.0, 0.75), (0.0, 0.0))
     for name in ("s-shape", "square", "triangle"):
         sc = load_scenario(name)
@@ -124,9 +123,18 @@ def test_crossing_has_a_box_shuttling_across_the_path():
 
 
 def test_overrides_parse_and_apply():
-    sc = load_scenario("square", {"speed": "0.05", "floating_points": "true",
-                                  "odometry_error": "yes", "seed": "3", "goal_timeout": "30",
-                                  "time_limit": "120", "laser": "off"})
+    sc = load_scenario(
+        "square",
+        {
+            "speed": "0.05",
+            "floating_points": "true",
+            "odometry_error": "yes",
+            "seed": "3",
+            "goal_timeout": "30",
+            "time_limit": "120",
+            "laser": "off",
+        },
+    )
     assert sc.task.speed == 0.05 and sc.task.floating_points is True
     assert sc.task.goal_timeout == 30.0 and sc.task.time_limit == 120.0
     assert sc.seed == 3
@@ -134,21 +142,26 @@ def test_overrides_parse_and_apply():
     assert sc.robots[0].sensors.laser is False and sc.robots[0].sensors.sonar is True
     assert load_scenario("office", {"goal": "lab"}).task.goal == "lab"
     assert load_scenario("office", {"goal": "3.5, 4"}).task.goal == (3.5, 4.0)
-    assert load_scenario("square", {"task.points": "1,0;1,1"}).task.points == ((1.0, 0.0),
-                                                                                (1.0, 1.0))
+    assert load_scenario("square", {"task.points": "1,0;1,1"}).task.points == (
+        (1.0, 0.0),
+        (1.0, 1.0),
+    )
     assert load_scenario("square", {"goal_timeout": "none"}).task.goal_timeout is None
     assert parse_set_args(["speed=0.05", "seed = 2"]) == {"speed": "0.05", "seed": "2"}
 
 
-@pytest.mark.parametrize("key,value,match", [
-    ("speed", "fast", "speed"),
-    ("speed", "nan", "speed"),
-    ("speed", "-1", "task.speed"),
-    ("floating_points", "maybe", "floating_points"),
-    ("seed", "1.5", "seed"),
-    ("goal", "nowhere", "task.goal"),
-    ("colour", "red", "colour"),
-])
+@pytest.mark.parametrize(
+    "key,value,match",
+    [
+        ("speed", "fast", "speed"),
+        ("speed", "nan", "speed"),
+        ("speed", "-1", "task.speed"),
+        ("floating_points", "maybe", "floating_points"),
+        ("seed", "1.5", "seed"),
+        ("goal", "nowhere", "task.goal"),
+        ("colour", "red", "colour"),
+    ],
+)
 def test_bad_overrides_give_a_clear_error(key, value, match):
     with pytest.raises(ScenarioError, match=match) as info:
         load_scenario("office", {key: value})
@@ -174,27 +187,33 @@ points = [[4.0, 1.0]]
 """
 
 
-@pytest.mark.parametrize("old,new,field", [
-    ('bounds = [0.0, 0.0, 5.0, 5.0]', 'bounds = [0.0, 0.0, 5.0]', "world.bounds"),
-    ('bounds = [0.0, 0.0, 5.0, 5.0]', 'bounds = [5.0, 0.0, 0.0, 5.0]', "world.bounds"),
-    ('size = [0.5, 0.5]', 'size = [0.5, "big"]', "world.obstacles[0].box.size[1]"),
-    ('size = [0.5, 0.5]', 'size = [0.5, -0.5]', "world.obstacles[0].box.size"),
-    ('box = {center = [3.0, 3.0], size = [0.5, 0.5]}',
-     'polygon = [[0, 0], [2, 2], [2, 0], [1, 1.5]]', "world.obstacles[0].polygon"),
-    ('start = [1.0, 1.0, 0.0]', 'start = [1.0, 1.0]', "robots[0].start"),
-    ('start = [1.0, 1.0, 0.0]', 'start = [3.0, 3.1, 0.0]', "robots[0].start"),
-    ('start = [1.0, 1.0, 0.0]', 'start = [9.0, 1.0, 0.0]', "robots[0].start"),
-    ('id = "r1"', 'id = "r/1"', "robots[0].id"),
-    ('id = "r1"', 'id = "r1"\nparams = {radius = -0.2}', "robots[0].params"),
-    ('id = "r1"', 'id = "r1"\nparams = {wheels = 3}', "robots[0].params"),
-    ('id = "r1"', 'id = "r1"\nsensors = {sonar = "yes"}', "robots[0].sensors.sonar"),
-    ('id = "r1"', 'id = "r1"\nodometry_error = {enabled = 1}', "robots[0].odometry_error"),
-    ('points = [[4.0, 1.0]]', 'points = [[4.0, 1.0]]\nspeed = "slow"', "task.speed"),
-    ('points = [[4.0, 1.0]]', 'points = [[40.0, 1.0]]', "task.points[0]"),
-    ('points = [[4.0, 1.0]]', 'goal = "mars"', "task.goal"),
-    ('points = [[4.0, 1.0]]', 'points = [[4.0, 1.0]]\nspeeed = 0.2', "task.speeed"),
-    ('name = "b"', 'name = "b"\nknown = "no"', "world.obstacles[0].known"),
-])
+@pytest.mark.parametrize(
+    "old,new,field",
+    [
+        ("bounds = [0.0, 0.0, 5.0, 5.0]", "bounds = [0.0, 0.0, 5.0]", "world.bounds"),
+        ("bounds = [0.0, 0.0, 5.0, 5.0]", "bounds = [5.0, 0.0, 0.0, 5.0]", "world.bounds"),
+        ("size = [0.5, 0.5]", 'size = [0.5, "big"]', "world.obstacles[0].box.size[1]"),
+        ("size = [0.5, 0.5]", "size = [0.5, -0.5]", "world.obstacles[0].box.size"),
+        (
+            "box = {center = [3.0, 3.0], size = [0.5, 0.5]}",
+            "polygon = [[0, 0], [2, 2], [2, 0], [1, 1.5]]",
+            "world.obstacles[0].polygon",
+        ),
+        ("start = [1.0, 1.0, 0.0]", "start = [1.0, 1.0]", "robots[0].start"),
+        ("start = [1.0, 1.0, 0.0]", "start = [3.0, 3.1, 0.0]", "robots[0].start"),
+        ("start = [1.0, 1.0, 0.0]", "start = [9.0, 1.0, 0.0]", "robots[0].start"),
+        ('id = "r1"', 'id = "r/1"', "robots[0].id"),
+        ('id = "r1"', 'id = "r1"\nparams = {radius = -0.2}', "robots[0].params"),
+        ('id = "r1"', 'id = "r1"\nparams = {wheels = 3}', "robots[0].params"),
+        ('id = "r1"', 'id = "r1"\nsensors = {sonar = "yes"}', "robots[0].sensors.sonar"),
+        ('id = "r1"', 'id = "r1"\nodometry_error = {enabled = 1}', "robots[0].odometry_error"),
+        ("points = [[4.0, 1.0]]", 'points = [[4.0, 1.0]]\nspeed = "slow"', "task.speed"),
+        ("points = [[4.0, 1.0]]", "points = [[40.0, 1.0]]", "task.points[0]"),
+        ("points = [[4.0, 1.0]]", 'goal = "mars"', "task.goal"),
+        ("points = [[4.0, 1.0]]", "points = [[4.0, 1.0]]\nspeeed = 0.2", "task.speeed"),
+        ('name = "b"', 'name = "b"\nknown = "no"', "world.obstacles[0].known"),
+    ],
+)
 def test_malformed_files_name_the_file_and_the_field(tmp_path, old, new, field):
     assert old in GOOD
     path = tmp_path / "bad.toml"

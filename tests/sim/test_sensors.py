@@ -25,13 +25,15 @@ from sim.world import World
 
 def corridor_world() -> World:
     # Wall faces at x = 2.0 (ahead) and y = 1.0 (left); open to the right (bounds at 10 m).
-    return World(spec=WorldSpec(
-        bounds=(-10.0, -10.0, 10.0, 10.0),
-        obstacles=(
-            ObstacleSpec("front", box_polygon((2.5, 0.0), (1.0, 1.0))),
-            ObstacleSpec("left", box_polygon((0.0, 1.5), (1.0, 1.0))),
-        ),
-    ))
+    return World(
+        spec=WorldSpec(
+            bounds=(-10.0, -10.0, 10.0, 10.0),
+            obstacles=(
+                ObstacleSpec("front", box_polygon((2.5, 0.0), (1.0, 1.0))),
+                ObstacleSpec("left", box_polygon((0.0, 1.5), (1.0, 1.0))),
+            ),
+        )
+    )
 
 
 def test_laser_reads_known_ranges_and_range_max_without_echo():
@@ -88,10 +90,16 @@ def test_sonar_cone_sees_an_obstacle_off_axis_that_a_single_ray_misses():
     # A thin post 11.25 deg off the +30 deg beam's axis: outside a single ray's line, inside
     # the +-15 deg cone (on its 18.75 deg ray when sampled by 9 rays).
     mount = (0.26 * math.cos(math.radians(30)), 0.26 * math.sin(math.radians(30)))
-    post = box_polygon((mount[0] + 1.3 * math.cos(math.radians(18.75)),
-                        mount[1] + 1.3 * math.sin(math.radians(18.75))), (0.1, 0.1))
-    world = World(spec=WorldSpec(bounds=(-10.0, -10.0, 10.0, 10.0),
-                                 obstacles=(ObstacleSpec("post", post),)))
+    post = box_polygon(
+        (
+            mount[0] + 1.3 * math.cos(math.radians(18.75)),
+            mount[1] + 1.3 * math.sin(math.radians(18.75)),
+        ),
+        (0.1, 0.1),
+    )
+    world = World(
+        spec=WorldSpec(bounds=(-10.0, -10.0, 10.0, 10.0), obstacles=(ObstacleSpec("post", post),))
+    )
     robot = world.add_robot(RobotSpec(id="r1", start=(0.0, 0.0, 0.0)))
     narrow = SonarRing(config=SonarConfig(noise_std=0.0, rays_per_beam=1), radius=0.26)
     cone = SonarRing(config=SonarConfig(noise_std=0.0, rays_per_beam=9), radius=0.26)
@@ -110,8 +118,12 @@ def test_sensors_exclude_the_own_body_but_see_other_robots():
 
 
 def test_sonar_clamps_very_close_obstacles_to_range_min():
-    world = World(spec=WorldSpec(bounds=(-10.0, -10.0, 10.0, 10.0), obstacles=(
-        ObstacleSpec("wall", box_polygon((0.26 + 0.03 + 0.5, 0.0), (1.0, 4.0))),)))
+    world = World(
+        spec=WorldSpec(
+            bounds=(-10.0, -10.0, 10.0, 10.0),
+            obstacles=(ObstacleSpec("wall", box_polygon((0.26 + 0.03 + 0.5, 0.0), (1.0, 4.0))),),
+        )
+    )
     robot = world.add_robot(RobotSpec(id="r1", start=(0.0, 0.0, 0.0)))
     ring = SonarRing(config=SonarConfig(noise_std=0.0), radius=0.26)
     ranges = ring.read(world, robot)
@@ -119,13 +131,18 @@ def test_sonar_clamps_very_close_obstacles_to_range_min():
 
 
 def _one_robot(sensors: SensorsSpec) -> Scenario:
-    return Scenario(name="t", path="<test>", world=WorldSpec(bounds=(-3.0, -3.0, 3.0, 3.0)),
-                    robots=(RobotSpec(id="r1", start=(0.0, 0.0, 0.0), sensors=sensors),),
-                    task=TaskSpec())
+    return Scenario(
+        name="t",
+        path="<test>",
+        world=WorldSpec(bounds=(-3.0, -3.0, 3.0, 3.0)),
+        robots=(RobotSpec(id="r1", start=(0.0, 0.0, 0.0), sensors=sensors),),
+        task=TaskSpec(),
+    )
 
 
-@pytest.mark.parametrize("sonar,laser", [(True, True), (True, False), (False, True),
-                                         (False, False)])
+@pytest.mark.parametrize(
+    "sonar,laser", [(True, True), (True, False), (False, True), (False, False)]
+)
 def test_sensors_switch_per_scenario(sonar, laser):
     sim = Simulation(scenario=_one_robot(SensorsSpec(sonar=sonar, laser=laser)))
     kinds = set()
@@ -136,8 +153,9 @@ def test_sensors_switch_per_scenario(sonar, laser):
 
 
 def test_output_rates_in_sim_time():
-    sim = Simulation(scenario=_one_robot(SensorsSpec()), rates=Rates(clock=50, encoders=50,
-                                                                     truth=20))
+    sim = Simulation(
+        scenario=_one_robot(SensorsSpec()), rates=Rates(clock=50, encoders=50, truth=20)
+    )
     counts: dict[str, int] = {}
     stamps: dict[str, list[float]] = {}
     for _ in range(300):  # 3 s
@@ -153,8 +171,13 @@ def test_simulation_outputs_carry_the_message_fields():
     sim = Simulation(scenario=load_scenario("square"))
     outs = {o.kind: o for o in sim.outputs_now()}
     assert set(outs["sonar"].data) == {"angles", "ranges", "fov", "range_min", "range_max"}
-    assert set(outs["scan"].data) == {"angle_min", "angle_increment", "range_min", "range_max",
-                                      "ranges"}
+    assert set(outs["scan"].data) == {
+        "angle_min",
+        "angle_increment",
+        "range_min",
+        "range_max",
+        "ranges",
+    }
     assert set(outs["truth"].data) == {"x", "y", "theta", "collisions"}
     assert set(outs["encoders"].data) == {"left", "right"}
     assert outs["clock"].robot is None and outs["truth"].robot == "r1"

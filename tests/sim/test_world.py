@@ -20,10 +20,12 @@ from sim.world import World
 
 def wall_world() -> World:
     # A 0.2 m thick wall whose near face is at x = 1.9.
-    return World(spec=WorldSpec(
-        bounds=(-5.0, -5.0, 5.0, 5.0),
-        obstacles=(ObstacleSpec("wall", box_polygon((2.0, 0.0), (0.2, 2.0))),),
-    ))
+    return World(
+        spec=WorldSpec(
+            bounds=(-5.0, -5.0, 5.0, 5.0),
+            obstacles=(ObstacleSpec("wall", box_polygon((2.0, 0.0), (0.2, 2.0))),),
+        )
+    )
 
 
 def test_wall_blocks_motion_and_the_contact_is_counted():
@@ -84,9 +86,13 @@ def test_robots_block_each_other_and_both_count_the_contact():
 
 
 def test_dynamic_obstacle_moves_along_waypoints_at_its_speed():
-    spec = DynamicObstacleSpec(name="cart", size=(0.4, 0.4),
-                               waypoints=((0.0, 0.0), (2.0, 0.0), (2.0, 1.0)),
-                               speed=0.5, loop=False)
+    spec = DynamicObstacleSpec(
+        name="cart",
+        size=(0.4, 0.4),
+        waypoints=((0.0, 0.0), (2.0, 0.0), (2.0, 1.0)),
+        speed=0.5,
+        loop=False,
+    )
     world = World(spec=WorldSpec(bounds=(-5.0, -5.0, 5.0, 5.0), dynamic=(spec,)))
     cart = world.moving[0]
     world.run(2.0)  # 1 m along the first leg
@@ -101,8 +107,9 @@ def test_dynamic_obstacle_moves_along_waypoints_at_its_speed():
 
 
 def test_dynamic_obstacle_loops_and_pushes_robots():
-    spec = DynamicObstacleSpec(name="cart", size=(0.4, 0.4),
-                               waypoints=((-2.0, 0.0), (2.0, 0.0)), speed=0.4, loop=True)
+    spec = DynamicObstacleSpec(
+        name="cart", size=(0.4, 0.4), waypoints=((-2.0, 0.0), (2.0, 0.0)), speed=0.4, loop=True
+    )
     world = World(spec=WorldSpec(bounds=(-5.0, -5.0, 5.0, 5.0), dynamic=(spec,)))
     cart = world.moving[0]
     world.run(15.0)  # 4 m out (10 s), then 2 m of the 4 m way back

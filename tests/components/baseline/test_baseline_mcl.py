@@ -105,8 +105,7 @@ def _drive(seed: int) -> tuple[float, float, float]:
     odom = np.array([0.0, 0.0, 0.0])
     dt = 0.1
     # Legs (v [m/s], w [rad/s], seconds): along the corridor, turn, up, turn, back.
-    legs = [(0.3, 0.0, 18), (0.0, 0.5, math.pi), (0.3, 0.0, 8), (0.0, 0.5, math.pi),
-            (0.3, 0.0, 14)]
+    legs = [(0.3, 0.0, 18), (0.0, 0.5, math.pi), (0.3, 0.0, 8), (0.0, 0.5, math.pi), (0.3, 0.0, 14)]
     for v, w, dur in legs:
         for _ in range(int(round(dur / dt))):
             # Truth motion; odometry sees it with a 4% scale error and a heading bias.
@@ -141,8 +140,7 @@ def test_mcl_converges_within_20cm_of_truth(seed: int) -> None:
 def test_mcl_ignores_unmapped_obstacle_beams() -> None:
     """Beams that are outliers for (nearly) all particles are dropped, not believed."""
     grid = office_grid()
-    mcl = MonteCarloLocalizer(occupied=grid.occupied, resolution=RES, origin=grid.origin,
-                              seed=0)
+    mcl = MonteCarloLocalizer(occupied=grid.occupied, resolution=RES, origin=grid.origin, seed=0)
     mcl.initialize(1.0, 1.0, 0.0, std_xy=0.02, std_theta=0.01)
     angles = np.linspace(-math.pi / 2, math.pi / 2, 181)
     ranges = cast(grid.occupied, RES, (1.0, 1.0, 0.0), angles, 8.0)
@@ -164,7 +162,8 @@ def drive_office(seed: int) -> dict:
     error and, for comparison, the error of dead reckoning from the same initial guess.
     """
     args = build_parser().parse_args(
-        ["--scenario", "office", "--set", "odometry_error=true", "--set", f"seed={seed}"])
+        ["--scenario", "office", "--set", "odometry_error=true", "--set", f"seed={seed}"]
+    )
     scenario, core = prepare(args)
     sim = Simulation(scenario=scenario)
     spec = scenario.robots[0]
@@ -194,10 +193,13 @@ def drive_office(seed: int) -> dict:
     truth = robot.pose
     est = core.localizer.estimate()
     return {
-        "arrived": k == len(route), "truth": truth, "estimate": est,
+        "arrived": k == len(route),
+        "truth": truth,
+        "estimate": est,
         "error": math.dist(est[:2], truth[:2]),
         "odo_error": math.dist(dead_reckon(guess, core.odometry.pose), truth[:2]),
-        "updates": core.localizer.updates, "contacts": robot.collisions,
+        "updates": core.localizer.updates,
+        "contacts": robot.collisions,
     }
 
 
@@ -207,8 +209,10 @@ def dead_reckon(
     """Map-frame (x, y) [m] of an odometry pose (odom frame at the origin) from ``start``."""
     x0, y0, th0 = start
     ox, oy, _ = odom
-    return (x0 + ox * math.cos(th0) - oy * math.sin(th0),
-            y0 + ox * math.sin(th0) + oy * math.cos(th0))
+    return (
+        x0 + ox * math.cos(th0) - oy * math.sin(th0),
+        y0 + ox * math.sin(th0) + oy * math.cos(th0),
+    )
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -217,7 +221,8 @@ def test_mcl_converges_within_20cm_on_the_office_scenario_map(seed: int) -> None
     assert run["arrived"] and run["contacts"] == 0
     assert run["updates"] >= 20  # the laser was incorporated along the way
     assert run["error"] < 0.2, (
-        f"MCL error {run['error']:.3f} m (dead reckoning {run['odo_error']:.3f} m)")
+        f"MCL error {run['error']:.3f} m (dead reckoning {run['odo_error']:.3f} m)"
+    )
     # The map does the work: odometry alone from the same initial guess is far worse.
     assert run["error"] < 0.5 * run["odo_error"]
     assert drive_office(seed) == run  # seeded: a second run is identical

@@ -95,8 +95,12 @@ def optimal_without_corner_cuts(
         for dx in (-1, 0, 1):
             for dy in (-1, 0, 1):
                 q = (x + dx, y + dy)
-                if (not (dx or dy) or not (0 <= q[0] < nx and 0 <= q[1] < ny)
-                        or q in seen or blocked[q[1], q[0]]):
+                if (
+                    not (dx or dy)
+                    or not (0 <= q[0] < nx and 0 <= q[1] < ny)
+                    or q in seen
+                    or blocked[q[1], q[0]]
+                ):
                     continue
                 tight = abs(field[y, x] - step_length((x, y), q) - field[q[1], q[0]]) < 1e-9
                 if tight and not cuts_a_corner(blocked, (x, y), q):
@@ -151,14 +155,20 @@ def test_dp_cuts_a_blocked_corner_that_astar_goes_around() -> None:
     # Without the blocked cell the two agree.
     open_grid = np.zeros((2, 2), dtype=bool)
     assert cost_to_goal(np.ones((2, 2)), (1, 1))[0, 0] == pytest.approx(
-        astar(open_grid, (0, 0), (1, 1)).cost)
+        astar(open_grid, (0, 0), (1, 1)).cost
+    )
 
 
 def test_dp_field_on_a_planner_cost_map_and_hill_climb() -> None:
     grid = OccupancyGrid.from_polygons(
-        (0, 0, 3, 2), [((1.4, 0.0), (1.6, 0.0), (1.6, 1.4), (1.4, 1.4))], resolution=0.1)
-    planner = ConventionalPlanner(occupied=grid.occupied, resolution=0.1, origin=grid.origin,
-                                  config=NavigatorConfig(robot_width=0.2))
+        (0, 0, 3, 2), [((1.4, 0.0), (1.6, 0.0), (1.6, 1.4), (1.4, 1.4))], resolution=0.1
+    )
+    planner = ConventionalPlanner(
+        occupied=grid.occupied,
+        resolution=0.1,
+        origin=grid.origin,
+        config=NavigatorConfig(robot_width=0.2),
+    )
     cost = planner.cost
     assert np.isinf(cost[5, 15]) and cost.min() == pytest.approx(0.1)
     goal = (25, 5)
@@ -169,8 +179,10 @@ def test_dp_field_on_a_planner_cost_map_and_hill_climb() -> None:
     cells = extract_path(field, cost, (5, 5))
     assert cells[0] == (5, 5) and cells[-1] == goal
     # Steepest descent follows an optimal path: its cost equals the field at the start.
-    total = sum(cost[y, x] * (math.sqrt(2) if (x - qx) and (y - qy) else 1.0)
-                for (x, y), (qx, qy) in zip(cells[:-1], cells[1:], strict=True))
+    total = sum(
+        cost[y, x] * (math.sqrt(2) if (x - qx) and (y - qy) else 1.0)
+        for (x, y), (qx, qy) in zip(cells[:-1], cells[1:], strict=True)
+    )
     assert total == pytest.approx(field[5, 5], abs=1e-6)
     assert all(np.isfinite(cost[y, x]) for x, y in cells)
     assert max(y for _, y in cells) >= 15  # it goes over the wall's free end
@@ -180,7 +192,11 @@ def test_configs_round_trip_and_carmen_defaults() -> None:
     n = NavigatorConfig()
     assert NavigatorConfig.from_dict(n.to_dict()) == n
     assert (n.goal_size, n.waypoint_tolerance, n.replan_frequency, n.map_update_radius) == (
-        0.4, 0.3, 5.0, 3.0)
+        0.4,
+        0.3,
+        5.0,
+        3.0,
+    )
     r = RobotConfig(max_t_vel=0.2)
     assert RobotConfig.from_dict(r.to_dict()) == r
     assert RobotConfig().collision_avoidance_frequency == 10.0
@@ -209,8 +225,12 @@ def test_plan_goes_around_an_obstacle_added_by_the_laser() -> None:
     assert len(around) > 2
     assert max(abs(y) for _, y in around) > 0.25 + RADIUS
     # Hits beyond map_update_radius are not added.
-    far = ConventionalPlanner(occupied=grid.occupied, resolution=RES, origin=grid.origin,
-                              config=NavigatorConfig(map_update_radius=1.0))
+    far = ConventionalPlanner(
+        occupied=grid.occupied,
+        resolution=RES,
+        origin=grid.origin,
+        config=NavigatorConfig(map_update_radius=1.0),
+    )
     assert far.update_map((0.0, 0.0, 0.0), ranges, angles, 8.0) == 0
 
 
@@ -268,8 +288,9 @@ def run_closed_loop(bounds, known, unknown, start, goals, *, speed=0.2, t_max=12
     """Kinematic unicycle + CARMEN-style navigator/follower on true pose, laser at 10 Hz."""
     truth_grid = OccupancyGrid.from_polygons(bounds, known + unknown, resolution=RES)
     map_grid = OccupancyGrid.from_polygons(bounds, known, resolution=RES)
-    planner = ConventionalPlanner(occupied=map_grid.occupied, resolution=RES,
-                                  origin=map_grid.origin)
+    planner = ConventionalPlanner(
+        occupied=map_grid.occupied, resolution=RES, origin=map_grid.origin
+    )
     nav = Navigator(planner=planner)
     follower = TrajectoryFollower(max_speed=speed)
     nav.set_goals(goals, 0.0)
@@ -287,8 +308,9 @@ def run_closed_loop(bounds, known, unknown, start, goals, *, speed=0.2, t_max=12
             break
         wp = nav.waypoint(tuple(pose))
         hits = ranges < 8.0
-        pts = np.stack([ranges[hits] * np.cos(angles[hits]), ranges[hits] * np.sin(angles[hits])],
-                       axis=1)
+        pts = np.stack(
+            [ranges[hits] * np.cos(angles[hits]), ranges[hits] * np.sin(angles[hits])], axis=1
+        )
         v, w = follower.command(t, tuple(pose), wp, math.dist(nav.goal, pose[:2]), pts)
         pose[0] += v * dt * math.cos(pose[2] + w * dt / 2)
         pose[1] += v * dt * math.sin(pose[2] + w * dt / 2)
@@ -300,12 +322,15 @@ def run_closed_loop(bounds, known, unknown, start, goals, *, speed=0.2, t_max=12
 
 def test_closed_loop_square_points_in_order() -> None:
     goals = [(1.5, 0.0), (1.5, 1.5), (0.0, 1.5), (0.0, 0.0)]
-    events, trace, t, nav = run_closed_loop((-1.5, -1.5, 3.0, 3.0), [], [], (0.0, 0.0, 0.0),
-                                            goals)
+    events, trace, t, nav = run_closed_loop((-1.5, -1.5, 3.0, 3.0), [], [], (0.0, 0.0, 0.0), goals)
     kinds = [(e.kind, e.index) for e in events]
-    assert kinds == [(NavEventKind.REACHED, 0), (NavEventKind.REACHED, 1),
-                     (NavEventKind.REACHED, 2), (NavEventKind.REACHED, 3),
-                     (NavEventKind.DONE, None)]
+    assert kinds == [
+        (NavEventKind.REACHED, 0),
+        (NavEventKind.REACHED, 1),
+        (NavEventKind.REACHED, 2),
+        (NavEventKind.REACHED, 3),
+        (NavEventKind.DONE, None),
+    ]
     for e in events[:-1]:
         assert math.dist(trace[round(e.t / 0.1)][:2], goals[e.index]) < 0.4 + 1e-9
     dist = sum(math.dist(a[:2], b[:2]) for a, b in zip(trace[:-1], trace[1:], strict=True))
@@ -316,8 +341,9 @@ def test_closed_loop_square_points_in_order() -> None:
 def test_closed_loop_goes_around_unknown_box() -> None:
     """§5.3 obstruct: a 3 m straight run, an unknown box centred on it 1.5 m ahead."""
     box = [(1.5, -0.25), (2.0, -0.25), (2.0, 0.25), (1.5, 0.25)]
-    events, trace, t, nav = run_closed_loop((-1.0, -2.0, 4.5, 2.0), [], [box],
-                                            (0.0, 0.0, 0.0), [(3.0, 0.0)])
+    events, trace, t, nav = run_closed_loop(
+        (-1.0, -2.0, 4.5, 2.0), [], [box], (0.0, 0.0, 0.0), [(3.0, 0.0)]
+    )
     assert [e.kind for e in events] == [NavEventKind.REACHED, NavEventKind.DONE]
     clearance = min(point_polygon_distance(p[:2], box) for p in trace)
     assert clearance > RADIUS, f"robot body entered the box (clearance {clearance:.3f} m)"

@@ -24,10 +24,26 @@ def run_baseline(scenario: str, record: Path | None = None) -> dict:
     """
     extra = ["--record", str(record)] if record is not None else []
     proc = subprocess.Popen(
-        [sys.executable, "run_all.py", "--mode", "baseline", "--scenario", scenario,
-         "--rtf", str(RTF), "--port", str(free_port()), "--json", *extra],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        start_new_session=True)
+        [
+            sys.executable,
+            "run_all.py",
+            "--mode",
+            "baseline",
+            "--scenario",
+            scenario,
+            "--rtf",
+            str(RTF),
+            "--port",
+            str(free_port()),
+            "--json",
+            *extra,
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     try:
         out, err = proc.communicate(timeout=TIMEOUT)
     except subprocess.TimeoutExpired:

@@ -56,8 +56,7 @@ def dijkstra(blocked: np.ndarray, start, goal) -> float:
 
 
 def path_cost(cells) -> float:
-    return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(cells, cells[1:],
-                                                                    strict=False))
+    return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(cells, cells[1:], strict=False))
 
 
 @pytest.mark.parametrize("seed", range(40))
@@ -191,8 +190,10 @@ def test_planner_errors_are_typed_with_reasons():
         planner.plan((-1.0, 1.0), "kitchen")
     with pytest.raises(StartBlocked, match="no free cell"):
         GridPlanner(world=ROOM, config=PlannerConfig(start_snap=0.0)).plan((0.1, 0.1), "hall")
-    closed = {**ROOM, "obstacles": [
-        {"polygon": [(2.9, 0.0), (3.1, 0.0), (3.1, 4.0), (2.9, 4.0)], "known": True}]}
+    closed = {
+        **ROOM,
+        "obstacles": [{"polygon": [(2.9, 0.0), (3.1, 0.0), (3.1, 4.0), (2.9, 4.0)], "known": True}],
+    }
     with pytest.raises(Unreachable) as exc:
         GridPlanner(world=closed).plan((1.0, 1.0), "kitchen")
     assert isinstance(exc.value, PlanError) and exc.value.reason == "unreachable"

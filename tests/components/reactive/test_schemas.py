@@ -49,8 +49,14 @@ AVOID = {"robot_radius": 0.25, "sphere": 1.0, "margin": 0.15, "gain": 2.0}
 
 def laser(t: float, ranges: list[float], rmax: float = 8.0) -> Scan:
     n = len(ranges)
-    return Scan(t=t, angle_min=-math.pi / 2, angle_increment=math.pi / (n - 1),
-                range_min=0.02, range_max=rmax, ranges=tuple(ranges))
+    return Scan(
+        t=t,
+        angle_min=-math.pi / 2,
+        angle_increment=math.pi / (n - 1),
+        range_min=0.02,
+        range_max=rmax,
+        ranges=tuple(ranges),
+    )
 
 
 # ------------------------------------------------------------------ avoid-obstacle
@@ -118,7 +124,7 @@ def test_wander_has_gain_magnitude_and_holds_heading_for_persistence_steps():
         assert float(np.hypot(*vec)) == pytest.approx(0.7)
         headings.append(math.atan2(vec[1], vec[0]))
     for block in range(3):
-        chunk = headings[block * 5:(block + 1) * 5]
+        chunk = headings[block * 5 : (block + 1) * 5]
         assert max(chunk) - min(chunk) == pytest.approx(0.0)
     assert headings[0] != headings[5] and headings[5] != headings[10]
 
@@ -171,8 +177,14 @@ def test_scan_points_drop_no_return_and_place_points_in_base_frame():
 
 
 def test_sonar_points_spread_each_echo_over_its_cone():
-    r = Sonar(t=0.0, angles=(math.radians(10), math.radians(-90)), ranges=(1.5, 5.0),
-              fov=math.radians(20), range_min=0.1, range_max=5.0)
+    r = Sonar(
+        t=0.0,
+        angles=(math.radians(10), math.radians(-90)),
+        ranges=(1.5, 5.0),
+        fov=math.radians(20),
+        range_min=0.1,
+        range_max=5.0,
+    )
     pts = sonar_points(r, cone_samples=3)
     assert pts.shape == (3, 2)  # the -90 deg beam had no echo
     angles = sorted(math.degrees(math.atan2(y, x)) for x, y in pts)
@@ -226,8 +238,9 @@ def test_layer_drives_forward_in_open_space_and_stamps_nothing_itself():
 
 def test_a_percept_stamped_in_the_future_is_not_fused_forever():
     layer = ReactiveLayer(config=ReactiveConfig(wander_gain=0.0, move_ahead_gain=1.0))
-    glitch = Sonar(t=1000.0, angles=(0.17, -0.17), ranges=(0.45, 0.45), fov=0.26,
-                   range_min=0.1, range_max=5.0)
+    glitch = Sonar(
+        t=1000.0, angles=(0.17, -0.17), ranges=(0.45, 0.45), fov=0.26, range_min=0.1, range_max=5.0
+    )
     layer.step(glitch)
     v, _ = layer.step(laser(1.0, [8.0] * 181))  # open space, stamped at the real time
     assert v == pytest.approx(0.3)
@@ -280,8 +293,7 @@ def test_layer_turns_in_place_when_boxed_in_head_on():
 def test_layer_fuses_a_recent_sonar_with_the_laser():
     cfg = ReactiveConfig(wander_gain=0.0, move_ahead_gain=1.0, avoid_gain=0.0)
     layer = ReactiveLayer(config=cfg)
-    sonar = Sonar(t=0.0, angles=(0.0,), ranges=(0.36,), fov=0.0, range_min=0.1,
-                  range_max=5.0)
+    sonar = Sonar(t=0.0, angles=(0.0,), ranges=(0.36,), fov=0.0, range_min=0.1, range_max=5.0)
     layer.step(sonar)
     v, _ = layer.step(laser(0.1, [8.0] * 181))  # the laser misses it (glass?)
     assert v == 0.0
@@ -362,8 +374,14 @@ def _box(x0: float, y0: float, x1: float, y1: float) -> list[list[float]]:
 def test_closed_loop_wander_in_a_cluttered_room_makes_no_contact(sensor, overrides):
     """120 s of wandering in a 5 m x 6 m room with rocks, 0.3 m/s^2 wheel accel, 10 Hz."""
     segs = _box(0, 0, 5, 6)
-    for box in [(1.0, 1.2, 1.6, 1.8), (3.2, 1.0, 3.6, 1.5), (2.2, 3.0, 2.9, 3.4),
-                (0.8, 4.3, 1.2, 4.9), (3.8, 4.0, 4.3, 4.8), (2.5, 5.2, 2.8, 5.5)]:
+    for box in [
+        (1.0, 1.2, 1.6, 1.8),
+        (3.2, 1.0, 3.6, 1.5),
+        (2.2, 3.0, 2.9, 3.4),
+        (0.8, 4.3, 1.2, 4.9),
+        (3.8, 4.0, 4.3, 4.8),
+        (2.5, 5.2, 2.8, 5.5),
+    ]:
         segs += _box(*box)
     room = _Room(np.array(segs, dtype=float))
     radius = 0.26
@@ -386,14 +404,25 @@ def test_closed_loop_wander_in_a_cluttered_room_makes_no_contact(sensor, overrid
             t = step * dt
             if sensor == "laser":
                 r = room.cast(x, y, th + laser_angles, 8.0)
-                reading = Scan(t=t, angle_min=-math.pi / 2, angle_increment=math.pi / 180,
-                               range_min=0.02, range_max=8.0, ranges=tuple(r.tolist()))
+                reading = Scan(
+                    t=t,
+                    angle_min=-math.pi / 2,
+                    angle_increment=math.pi / 180,
+                    range_min=0.02,
+                    range_max=8.0,
+                    ranges=tuple(r.tolist()),
+                )
             else:
                 cone = np.linspace(-fov / 2, fov / 2, 5)
                 r = np.array([room.cast(x, y, th + a + cone, 5.0).min() for a in sonar_angles])
-                reading = Sonar(t=t, angles=tuple(sonar_angles.tolist()),
-                                ranges=tuple(r.tolist()), fov=fov, range_min=0.1,
-                                range_max=5.0)
+                reading = Sonar(
+                    t=t,
+                    angles=tuple(sonar_angles.tolist()),
+                    ranges=tuple(r.tolist()),
+                    fov=fov,
+                    range_min=0.1,
+                    range_max=5.0,
+                )
             cmd = layer.step(reading)
         # Per-wheel acceleration limit, as the simulator's base does.
         vl_t, vr_t = cmd[0] - cmd[1] * half_base, cmd[0] + cmd[1] * half_base

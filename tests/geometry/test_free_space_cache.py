@@ -1,0 +1,27 @@
+"""geometry.free_space.FreeSpace gives exactly the functions' results."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from geometry.free_space import FreeSpace, arc_free_distance, forward_free_distance
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_free_space_matches_the_functions_exactly(seed):
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(-2.0, 2.0, size=(int(rng.integers(0, 60)), 2))
+    space = FreeSpace(pts, half_width=0.34)
+    for _ in range(2):  # the second round uses what the first cached
+        assert space.forward() == forward_free_distance(pts, half_width=0.34)
+        for k in (0.0, 1e-7, 0.5, -1.3, 4.0):
+            for horizon in (0.7, 1.5):
+                assert space.arc(curvature=k, horizon=horizon) == arc_free_distance(
+                    pts, half_width=0.34, curvature=k, horizon=horizon
+                )
+
+
+def test_free_space_accepts_what_the_functions_accept():
+    assert FreeSpace([1.0, 0.0], half_width=0.3).forward() == pytest.approx(0.7)
+    assert FreeSpace(np.zeros((0, 2)), half_width=0.3).arc(curvature=1.0, horizon=1.0) == 1.0
