@@ -75,8 +75,15 @@ def _pct(values: list[float], q: float) -> float:
     return v[min(len(v) - 1, int(q * len(v)))]
 
 
-def process_bench(seconds: float) -> None:
-    """Run the mediator process under a real-time load and print latency and CPU."""
+MEDIATORS = {
+    "RADIC": ["-m", "radic", "--start", "0,0,0", "--log-level", "WARNING"],
+    # plain zenoh-python, forwarding from zenoh's callback: the least any mediator adds
+    "floor": [str(ROOT / "benchmarks" / "floor_mediator.py")],
+}
+
+
+def process_bench(seconds: float, name: str = "RADIC") -> None:
+    """Run one mediator process under a real-time load and print latency and CPU."""
     from protocol.router import open_router
 
     with socket.socket() as s:
@@ -85,17 +92,7 @@ def process_bench(seconds: float) -> None:
     endpoint = f"tcp/127.0.0.1:{port}"
     router = open_router([endpoint])
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "radic",
-            "--start",
-            "0,0,0",
-            "--connect",
-            endpoint,
-            "--log-level",
-            "WARNING",
-        ],
+        [sys.executable, *MEDIATORS[name], "--connect", endpoint],
         cwd=ROOT,
     )
     try:
@@ -107,18 +104,18 @@ def process_bench(seconds: float) -> None:
     d, th = res["direct"], res["through"]
     added = [th[t] - d[t] for t in th if t in d]
     print(
-        f"process run: {seconds:g} s wall, reactive 20 Hz + encoders 50 Hz, "
+        f"process run ({name}): {seconds:g} s wall, reactive 20 Hz + encoders 50 Hz, "
         f"10,000-point plan queued; {len(res['sent'])} commands sent, "
-        f"{len(d)} seen direct, {len(th)} through RADIC"
+        f"{len(d)} seen direct, {len(th)} through the mediator"
     )
-    for name, lat in (
-        ("direct (no RADIC)", list(d.values())),
-        ("through RADIC", list(th.values())),
-        ("added by RADIC", added),
+    for label, lat in (
+        ("direct", list(d.values())),
+        ("through mediator", list(th.values())),
+        ("added", added),
     ):
         ms = [x * 1e3 for x in lat]
-        print(f"  {name:<18} p50 {_pct(ms, 0.5):7.3f} ms   p99 {_pct(ms, 0.99):7.3f} ms")
-    print(f"  radic process CPU: {100 * res['cpu'] / res['span']:.2f} % of one core")
+        print(f"  {label:<18} p50 {_pct(ms, 0.5):7.3f} ms   p99 {_pct(ms, 0.99):7.3f} ms")
+    print(f"  mediator process CPU: {100 * res['cpu'] / res['span']:.2f} % of one core")
 
 
 async def _timed_run(endpoint: str, pid: int, seconds: float) -> dict[str, object]:
@@ -193,7 +190,8 @@ def main() -> None:
         type=float,
         default=0.0,
         metavar="S",
-        help="also run the process benchmark for S wall seconds",
+        help="also run the process benchmark for S wall seconds, for RADIC and then for "
+        "the plain-zenoh floor mediator (benchmarks/floor_mediator.py)",
     )
     a = ap.parse_args()
     rows = []
@@ -214,7 +212,8 @@ def main() -> None:
     )
     print("targets: < 20 us per update with 10 goals; ratio <= 1.5")
     if a.process > 0:
-        process_bench(a.process)
+        for name in MEDIATORS:
+            process_bench(a.process, name)
 
 
 if __name__ == "__main__":

@@ -8,17 +8,20 @@ times, then, in the same invocation, the same launch N times each with RADIC swa
   the least any mediator built on ``protocol.bus`` must do, and
 * ``benchmarks/floor_mediator.py`` ("floor"), plain zenoh with no project code: callbacks
   on zenoh's threads for every key RADIC reads, each reactive payload re-published raw from
-  the callback, nothing decoded: the least any Python mediator on this bus must do.
+  the callback, nothing decoded: the least any Python mediator on this bus must do, and
+* ``benchmarks/runner_mediator.py`` ("runner"): every key RADIC reads, through the node
+  runner and the codec, each reactive command forwarded and nothing else done; the step
+  from the floor to it is the project's plumbing, from it to RADIC is RADIC's own work.
 
 The figures are the launcher's ``cpu_percent``: the process's CPU seconds per simulated
 second x 100, as a % of one core, median over the runs with the range. Besides the
 mediator's it prints every other process's median (sim, reactive), and the ratios of RADIC's
 median to the floor's and to the pass-through's. Issue target, radic-only square at
 ``--rtf 2``, 3 runs of each variant, medians: RADIC <= 1.0 % of a core and <= 1.6x the
-floor mediator in the same invocation. The pass-through and floor runs are bounded by the
-RADIC runs' median sim time, since they never finish the plan; they alternate, so slow
-drift in the machine's load hits both alike. Each launch hosts its router on a free port,
-so concurrent launches on port 7447 do not interfere.
+floor mediator in the same invocation. The other variants' runs are bounded by the first
+RADIC run's sim time, since they never finish the plan; the variants take turns, round by
+round, so slow drift in the machine's speed hits all of them alike. Each launch hosts its
+router on a free port, so concurrent launches on port 7447 do not interfere.
 
     .venv/bin/python benchmarks/bench_radic_cpu.py [--runs N] [--rtf F] [--set KEY=VALUE]
 """
@@ -36,7 +39,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PASSTHROUGH = "radic={python} benchmarks/passthrough_mediator.py {bus}"
 FLOOR = "radic={python} benchmarks/floor_mediator.py {bus}"
-VARIANTS = ("radic", "pass-through", "floor")
+RUNNER = "radic={python} benchmarks/runner_mediator.py {bus}"
+VARIANTS = ("radic", "pass-through", "floor", "runner")
 TARGET_CPU = 1.0
 TARGET_RATIO = 1.6
 
@@ -78,7 +82,9 @@ def main() -> None:
         description=__doc__.split("\n\n")[0],
         epilog="Variants: radic (the real mediator), pass-through "
         "(benchmarks/passthrough_mediator.py, project bus) and floor "
-        "(benchmarks/floor_mediator.py, plain zenoh). 3 x runs launches, each "
+        "(benchmarks/floor_mediator.py, plain zenoh) and runner "
+        "(benchmarks/runner_mediator.py, RADIC's inputs through the node runner). 4 x runs "
+        "launches, each "
         "the plan's sim time / rtf plus a few seconds of start-up.",
     )
     ap.add_argument("--runs", type=int, default=3, help="launches per variant (default 3)")
@@ -94,13 +100,16 @@ def main() -> None:
     if a.runs < 1 or not a.rtf > 0:
         ap.error("--runs must be >= 1 and --rtf > 0")
     rows: dict[str, list[dict]] = {name: [] for name in VARIANTS}
+    swaps = {"pass-through": PASSTHROUGH, "floor": FLOOR, "runner": RUNNER}
+    bounded: list[str] = []
     for _ in range(a.runs):
+        # One round runs every variant once, so drift in the machine's speed (large on
+        # this shared virtual machine) hits all of them alike.
         rows["radic"].append(run(a.rtf, a.set, []))
-    limit = statistics.median(r["sim_time_s"] for r in rows["radic"])
-    bounded = ["--time-limit", f"{limit:.1f}"]
-    for _ in range(a.runs):
-        rows["pass-through"].append(run(a.rtf, a.set, ["--swap", PASSTHROUGH, *bounded]))
-        rows["floor"].append(run(a.rtf, a.set, ["--swap", FLOOR, *bounded]))
+        if not bounded:
+            bounded = ["--time-limit", f"{rows['radic'][0]['sim_time_s']:.1f}"]
+        for name, swap in swaps.items():
+            rows[name].append(run(a.rtf, a.set, ["--swap", swap, *bounded]))
     others = sorted({p for rs in rows.values() for r in rs for p in r["cpu_percent"]} - {"radic"})
     print(
         f"square, radic-only, rtf {a.rtf:g}, {a.runs} runs each"
@@ -139,6 +148,11 @@ def main() -> None:
     print(
         f"RADIC / floor (medians): {ratio('floor')} (target <= {TARGET_RATIO:g}x); "
         f"RADIC / pass-through: {ratio('pass-through')}"
+    )
+    print(
+        f"split of RADIC's median: floor {med['floor']:.2f} + project plumbing "
+        f"{med['runner'] - med['floor']:.2f} (runner - floor) + RADIC's own work "
+        f"{med['radic'] - med['runner']:.2f} (radic - runner) % of one core"
     )
     verdict = med["radic"] <= TARGET_CPU and (
         med["floor"] > 0 and med["radic"] / med["floor"] <= TARGET_RATIO

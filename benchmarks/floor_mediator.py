@@ -5,7 +5,8 @@ subscribes to the keys RADIC reads (``robot/<id>/reactive/cmd_vel``, ``encoders`
 ``plan``, ``scan`` and ``sonar``) with callbacks run directly on zenoh's threads, decodes
 nothing, and re-publishes each reactive command's payload, as received, on
 ``robot/<id>/cmd_vel`` from inside the zenoh callback through a declared express publisher.
-Like RADIC, it drops its sonar subscription once a laser scan arrives. It declares the
+Like RADIC, it keeps the sonar subscription with a laser present (RADIC's range guard falls
+back to the sonar when the laser goes stale). It declares the
 liveliness token ``@alive/radic/<id>``, so ``run_all.py`` waits for it as for RADIC, and it
 closes its session on SIGINT or SIGTERM. ``bench_radic_cpu.py`` swaps it in for RADIC:
 
@@ -174,11 +175,6 @@ def main(argv: list[str] | None = None) -> int:
 
         def on_scan(sample: Any) -> None:
             counts["scan"] += 1
-            # As RADIC: once a laser is present the sonar stream is no longer needed.
-            sonar = subs.pop("sonar", None)
-            if sonar is not None:
-                sonar.undeclare()
-                log.info("laser present: sonar unsubscribed")
 
         subs["scan"] = session.declare_subscriber(key("scan"), direct(on_scan))
         token = session.liveliness().declare_token(f"@alive/{COMPONENT}/{robot}")

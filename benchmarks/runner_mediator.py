@@ -1,0 +1,60 @@
+"""A mediator on the node runner that reads every key RADIC reads and forwards each reactive
+command, doing nothing else: RADIC's inputs and output through the project's bus, runner
+and codec, with none of RADIC's logic. ``bench_radic_cpu.py`` runs it beside RADIC and the
+plain-zenoh floor, so RADIC's figure splits into transport, project plumbing and RADIC.
+
+    python benchmarks/runner_mediator.py --connect tcp/127.0.0.1:7447 [--robot r1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from protocol import keys  # noqa: E402
+from protocol.bus import DropOldest, Fifo, Latest  # noqa: E402
+from protocol.messages import CmdVel, Encoders, Message, Plan, Scan, Sonar  # noqa: E402
+from protocol.node import Input, NodeSpec, Out, Output, add_bus_args, serve  # noqa: E402
+
+
+def node_spec(robot: str) -> NodeSpec:
+    """RADIC's inputs, each decoded; reactive commands forwarded, the rest dropped."""
+    k_cmd = keys.cmd_vel(robot)
+
+    def forward(cmd: CmdVel) -> Out:
+        return [(k_cmd, cmd)]
+
+    def ignore(_msg: Message) -> Out:
+        return []
+
+    return NodeSpec(
+        name="radic",
+        robot=robot,
+        inputs=[
+            Input(keys.reactive_cmd_vel(robot), CmdVel, forward, DropOldest(64)),
+            Input(keys.encoders(robot), Encoders, ignore, DropOldest(64)),
+            Input(keys.plan(robot), Plan, ignore, Fifo()),
+            Input(keys.scan(robot), Scan, ignore, Latest()),
+            Input(keys.sonar(robot), Sonar, ignore, Latest()),
+        ],
+        outputs=[Output(k_cmd, CmdVel)],
+        safe=lambda t: [(k_cmd, CmdVel(t=t, v=0.0, w=0.0))],
+        inline=True,
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run it as component ``radic``."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scenario", help="accepted for the launcher's placeholders; unused")
+    p.add_argument("--set", action="append", default=[], help="accepted; unused")
+    add_bus_args(p)
+    args = p.parse_args(argv)
+    return serve(node_spec(args.robot), args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
