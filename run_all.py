@@ -65,6 +65,12 @@ log = logging.getLogger("run_all")
 ROOT = Path(__file__).resolve().parent
 EXIT_CHILD_DIED = 3
 EXIT_BAD_INPUT = 2
+EXIT_MISSION_FAILED = 1
+"""Exit codes: 0 the mission succeeded (``ok``), 1 it failed (time limit, points skipped,
+contact, nothing done), 2 bad input, 3 a component died; 128 + n when stopped by signal n."""
+
+MIN_MOTION_M = 0.05
+"""A run whose robot travelled less than this [m] (ground truth) did nothing: not ok."""
 
 
 class LaunchError(ValueError):
@@ -464,6 +470,8 @@ class Progress:
     contacts: int = 0
     plan_id: int | None = None
     points: tuple[tuple[float, float], ...] = ()
+    has_goal: bool = False
+    """Whether the task is a goal (a place or x, y) rather than points or nothing."""
     reached: set[int] = field(default_factory=set)
     skipped: set[int] = field(default_factory=set)
     done: bool = False
@@ -543,13 +551,16 @@ class Progress:
             # no navigator reports progress: the ground-truth referee is all there is
             reached = extra["truth_reached"]
             done = reached == len(self.points)
-        # a run is ok when nothing failed, nothing touched anything, and every point was
-        # reached (a task without points, such as wandering, only has to stay clear)
+        # A run is ok when nothing failed, nothing touched anything, the robot moved, and
+        # every point was reached. Only a task without points or a goal (wandering) may
+        # have no points to count; with a task and nothing counted, nothing was done.
+        wandering = mode == "reactive" and not self.points and not self.has_goal
         ok = (
             failed is None
             and not self.rejected
             and self.contacts == 0
-            and (done and not self.skipped if total else True)
+            and self.distance >= MIN_MOTION_M
+            and (done and not self.skipped if total else wandering)
         )
         return {
             "ok": bool(ok),
@@ -642,6 +653,7 @@ class Launcher:
                 self.progress.epsilon = max(self.progress.epsilon, NavigatorConfig().goal_size)
             # the task's points until a plan says otherwise (reactive mode never gets a plan)
             self.progress.points = tuple(scenario.task.points or ())
+            self.progress.has_goal = scenario.task.goal is not None
         self.stop_reason: str | None = None
         self.failed: str | None = None
         self.router: Any = None
@@ -719,7 +731,7 @@ class Launcher:
             return EXIT_CHILD_DIED
         if self.stop_reason in ("SIGINT", "SIGTERM"):
             return 128 + int(getattr(signal, self.stop_reason))
-        return 0
+        return 0 if summary["ok"] else EXIT_MISSION_FAILED
 
     def _write_record(self, summary: dict[str, Any]) -> None:
         data = {

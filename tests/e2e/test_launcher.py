@@ -372,3 +372,32 @@ def test_each_components_spec_reads_and_writes_what_its_launch_description_says(
 
         assert leaves(spec.reads()) == set(comp.reads), (mode, comp.name)
         assert leaves(spec.writes()) == set(comp.writes), (mode, comp.name)
+
+
+def test_a_failed_mission_exits_1_with_ok_false(tmp_path: Path) -> None:
+    """Stopped by its sim-time limit with points left, the run failed: exit 1, not 0."""
+    port = free_port()
+    result = subprocess.run(
+        [
+            sys.executable,
+            "run_all.py",
+            "--mode",
+            "radic-only",
+            "--scenario",
+            "square",
+            "--rtf",
+            "5",
+            "--time-limit",
+            "3",
+            "--port",
+            str(port),
+            "--json",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT,
+    )
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary["ok"] is False and summary["reached"] < summary["total"], summary
+    assert result.returncode == 1, result.stderr[-3000:]

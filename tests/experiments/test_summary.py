@@ -94,3 +94,26 @@ def test_the_referee_uses_each_navigators_own_tolerance() -> None:
         )
         eps[mode] = run_all.Launcher(opts=opts, scenario=scenario).progress.epsilon
     assert eps == {"radic-only": 0.15, "baseline": 0.4}
+
+
+def _moved(p: run_all.Progress, dx: float) -> run_all.Progress:
+    for i, x in enumerate([0.0, dx / 2, dx]):
+        p.on_truth(Truth(t=0.1 * i, x=x, y=0.0, theta=0.0))
+    p.t_sim = 0.3
+    return p
+
+
+def test_ok_needs_something_done_and_motion() -> None:
+    # a goal task whose navigator never reported anything: nothing counted, not ok
+    goal = _moved(run_all.Progress(has_goal=True), 1.0).summary("baseline", {}, None)
+    assert goal["total"] == 0 and goal["ok"] is False
+    # points all reached but the robot never moved (reports from a confused navigator)
+    still = _moved(run_all.Progress(points=((1.0, 0.0),), plan_id=1), 0.0)
+    still.on_event(RadicEvent(t=0.2, plan_id=1, kind="reached", index=0))
+    still.on_event(RadicEvent(t=0.2, plan_id=1, kind="done"))
+    assert still.summary("radic-only", {}, None)["ok"] is False
+    # wandering (reactive mode, no task) only has to move and stay clear
+    assert _moved(run_all.Progress(), 1.0).summary("reactive", {}, None)["ok"] is True
+    assert _moved(run_all.Progress(), 0.0).summary("reactive", {}, None)["ok"] is False
+    # the same run judged in a navigation mode, with nothing to navigate: not ok
+    assert _moved(run_all.Progress(), 1.0).summary("radic-only", {}, None)["ok"] is False
