@@ -139,6 +139,7 @@ from __future__ import annotations
 
 import functools
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
 from typing import Any, NamedTuple
@@ -173,6 +174,50 @@ __all__ = [
     "sonar_points",
     "to_cmd",
 ]
+
+
+NAV_MAX_GAIN = 1e6
+"""Largest goal_gain, reactive_gain, reactive_urgency, avoid_past_gain [1] NavConfig
+accepts (the defaults are 0.5..3): with these and guard_min_ratio >= NAV_MIN_RATIO the
+action's vector lengths stay below 1e25, far from float overflow."""
+NAV_MIN_RATIO = 1e-6
+"""Smallest guard_min_ratio [1] NavConfig accepts (default 0.1): the reactive vector's
+length divides by its square (1e-12)."""
+NAV_MAX_REACH = 10.0
+"""Largest guard_slow and goal_max_move [m] NavConfig accepts (defaults 0.7, 0.6): the
+guard samples its arc every 0.02 m up to guard_slow, and clear_of searches goal_max_move
+in 0.05 m steps, on every update."""
+
+_UNITS = {
+    "epsilon": "m",
+    "speed": "m/s",
+    "reactive_horizon": "s",
+    "heading_gain": "1/s",
+    "max_turn_rate": "rad/s",
+    "turn_in_place_angle": "rad",
+    "guard_half_width": "m",
+    "guard_slow": "m",
+    "guard_stop": "m",
+    "guard_decel": "m/s^2",
+    "guard_max_speed": "m/s",
+    "guard_max_age": "s",
+    "goal_blocked": "m",
+    "goal_clearance": "m",
+    "goal_max_move": "m",
+    "floating_c": "m",
+    "floating_epsilon": "m",
+    "floating_lookahead": "m",
+    "goal_timeout": "s",
+    "avoid_past_spacing": "m",
+    "avoid_past_decay": "s",
+    "avoid_past_radius": "m",
+}
+
+
+def _unit(name: str) -> str:
+    """`` <unit>`` of NavConfig field ``name`` ("" for dimensionless ones)."""
+    u = _UNITS.get(name)
+    return f" {u}" if u else ""
 
 
 @dataclass(frozen=True)
@@ -242,20 +287,98 @@ class NavConfig:
     max_plan_points: int = 100_000
 
     def __post_init__(self) -> None:
+        """Reject every value with which the handler would raise or compute NaN/inf (or
+        grow without bound), naming the parameter and its allowed range (ValueError):
+
+        * types: the on/off fields are bools, max_plan_points an int >= 1, goal_timeout
+          a number or None, every other field a finite number >= 0;
+        * epsilon > 0, speed > 0 (the speed of plans that give none: 0 would reject
+          them all), floating_epsilon > epsilon, goal_timeout > 0 (or None);
+        * guard_slow > guard_stop (free_ratio and guard_speed divide by their
+          difference) and guard_slow <= :data:`NAV_MAX_REACH` (the guard samples the
+          arc up to guard_slow every 0.02 m);
+        * guard_min_ratio in [:data:`NAV_MIN_RATIO`, 1] (the reactive vector's length
+          divides by its square; a floor above 1 is not a floor of q <= 1);
+        * goal_gain, reactive_gain, reactive_urgency, avoid_past_gain <=
+          :data:`NAV_MAX_GAIN` (vector lengths stay finite: an infinite one times a zero
+          component is NaN);
+        * avoid_past_decay > 0 (strength = exp(-age/decay)), avoid_past_min_strength in
+          (0, 1) (at 0 a repulsor never leaves M: exp underflows to 0, never below it);
+        * goal_max_move <= :data:`NAV_MAX_REACH` (clear_of searches it in 0.05 m steps).
+        """
         for f in fields(self):
             v = getattr(self, f.name)
-            if isinstance(v, bool) or v is None:
+            kind = str(f.type)
+            if kind == "bool":
+                if not isinstance(v, bool):
+                    raise ValueError(f"NavConfig.{f.name} must be true or false, got {v!r}")
                 continue
-            if not math.isfinite(v) or v < 0:
-                raise ValueError(f"NavConfig.{f.name} must be finite and >= 0, got {v}")
-        if self.epsilon <= 0:
-            raise ValueError("NavConfig.epsilon must be > 0")
-        if self.floating_epsilon <= self.epsilon:
-            raise ValueError("NavConfig.floating_epsilon (eps') must be > epsilon")
-        if self.goal_timeout is not None and self.goal_timeout <= 0:
-            raise ValueError("NavConfig.goal_timeout must be > 0 or None")
-        if self.max_plan_points < 1:
-            raise ValueError("NavConfig.max_plan_points must be >= 1")
+            if kind == "int":
+                if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1:
+                    raise ValueError(f"NavConfig.{f.name} must be an integer >= 1, got {v!r}")
+                continue
+            if v is None and "None" in kind:
+                continue
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, numbers.Real)
+                or not math.isfinite(v)
+                or v < 0
+            ):
+                raise ValueError(
+                    f"NavConfig.{f.name} must be a finite number >= 0{_unit(f.name)}, got {v!r}"
+                )
+        self._check(self.epsilon > 0, "epsilon", "must be greater than 0 m")
+        self._check(self.speed > 0, "speed", "must be greater than 0 m/s")
+        self._check(
+            self.floating_epsilon > self.epsilon,
+            "floating_epsilon",
+            f"must be greater than {self._show('epsilon')}",
+        )
+        self._check(
+            self.goal_timeout is None or self.goal_timeout > 0,
+            "goal_timeout",
+            "must be greater than 0 s, or None (no timeout)",
+        )
+        self._check(
+            self.guard_slow > self.guard_stop,
+            "guard_slow",
+            f"must be greater than {self._show('guard_stop')}",
+        )
+        self._check(
+            self.guard_slow <= NAV_MAX_REACH,
+            "guard_slow",
+            f"must be at most {NAV_MAX_REACH:g} m",
+        )
+        self._check(
+            NAV_MIN_RATIO <= self.guard_min_ratio <= 1.0,
+            "guard_min_ratio",
+            f"must be in [{NAV_MIN_RATIO:g}, 1] (the reactive weight divides by its square)",
+        )
+        for name in ("goal_gain", "reactive_gain", "reactive_urgency", "avoid_past_gain"):
+            self._check(
+                getattr(self, name) <= NAV_MAX_GAIN, name, f"must be at most {NAV_MAX_GAIN:g}"
+            )
+        self._check(self.avoid_past_decay > 0, "avoid_past_decay", "must be greater than 0 s")
+        self._check(
+            0.0 < self.avoid_past_min_strength < 1.0,
+            "avoid_past_min_strength",
+            "must be in (0, 1) (exclusive)",
+        )
+        self._check(
+            self.goal_max_move <= NAV_MAX_REACH,
+            "goal_max_move",
+            f"must be at most {NAV_MAX_REACH:g} m",
+        )
+
+    def _show(self, name: str) -> str:
+        """``name (value unit)``, e.g. ``guard_stop (0.08 m)``."""
+        return f"{name} ({getattr(self, name):g}{_unit(name)})"
+
+    def _check(self, ok: bool, name: str, rule: str) -> None:
+        """Raise ValueError ``NavConfig.<name> (<value unit>) <rule>`` unless ``ok``."""
+        if not ok:
+            raise ValueError(f"NavConfig.{self._show(name)} {rule}")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict; round-trips through :meth:`from_dict`."""

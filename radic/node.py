@@ -191,11 +191,15 @@ class RadicNode:
         return out
 
     def on_reactive(self, msg: CmdVel) -> Out:
-        """One intercepted command -> exactly one cmd_vel (F3), plus events/status."""
-        self._last_reactive_t = msg.t
+        """One intercepted command -> exactly one cmd_vel (F3), plus events/status.
+
+        The silence watchdog (:meth:`on_encoders`) counts the command only once the
+        navigation handler has returned one to send: a command whose handling raises
+        sends nothing, so it leaves the reactive layer as silent as before."""
         self.last_t = max(self.last_t, msg.t)
-        self._last_stop_t = None
         v, w, events = self.nav.on_reactive(t=msg.t, v=msg.v, w=msg.w)
+        self._last_reactive_t = msg.t
+        self._last_stop_t = None
         self.commands += 1
         out: Out = [(self.k_cmd, CmdVel(t=msg.t, v=v, w=w))]
         if events:

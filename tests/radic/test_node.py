@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 from dataclasses import replace
 
@@ -295,3 +296,39 @@ async def test_a_fresh_laser_replaces_the_sonar_and_a_stale_one_falls_back_to_it
         await h.send(keys.scan(R), replace(scan, t=late + 0.05))
         await h.send(keys.sonar(R), replace(sonar, t=late + 0.1))
         assert h.node.nav._ranges["sonar"][0] == pytest.approx(late)  # laser back
+
+
+def _watchdog_run(reactive):
+    """Encoders every 0.1 s for 2 s of sim time with a reactive command 0.05 s after each
+    (``reactive``: None = silent, else a RadicNode handler whose exceptions are
+    swallowed as the node runner does); the stamps of the silence stops sent."""
+    node = RadicNode(**configure(build_parser().parse_args(["--start", "0,0,0"])))
+    handler = None if reactive is None else reactive(node)
+    stops = []
+    for i in range(21):
+        t = round(0.1 * i, 9)
+        for key, m in node.on_encoders(Encoders(t=t, left=0, right=0)):
+            if key == node.k_cmd:
+                stops.append(m.t)
+        if handler is not None:
+            with contextlib.suppress(RuntimeError):
+                handler(CmdVel(t=t + 0.05, v=0.3, w=0.0))
+    return node, stops
+
+
+def test_watchdog_counts_a_command_only_once_sent(monkeypatch):
+    def failing(node):
+        def boom(**kw):
+            raise RuntimeError("handler failed")
+
+        monkeypatch.setattr(node.nav, "on_reactive", boom)
+        return node.on_reactive
+
+    _, silent = _watchdog_run(None)
+    node, failed = _watchdog_run(failing)
+    # silence_timeout 0.5 s after the first encoder reading, repeated every timeout
+    assert silent == pytest.approx([0.6, 1.1, 1.6])
+    assert failed == silent  # no command went out: as silent as no reactive layer
+    assert node.commands == 0 and node.stops == 3
+    _, working = _watchdog_run(lambda node: node.on_reactive)
+    assert working == []
