@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -59,14 +60,20 @@ def node_spec(robot: str) -> NodeSpec:
     )
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the pass-through mediator as component ``radic``."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def mediator_main(spec_for: Callable[[str], NodeSpec], doc: str, argv: list[str] | None) -> int:
+    """The command line of a benchmark mediator: the launcher's bus flags, plus the
+    ``--scenario``/``--set`` its placeholders pass (accepted, unused); runs ``spec_for(robot)``."""
+    p = argparse.ArgumentParser(description=doc.splitlines()[0])
     p.add_argument("--scenario", help="accepted for the launcher's placeholders; unused")
     p.add_argument("--set", action="append", default=[], help="accepted; unused")
     add_bus_args(p)
     args = p.parse_args(argv)
-    return serve(node_spec(args.robot), args)
+    return serve(spec_for(args.robot), args)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the pass-through mediator as component ``radic``."""
+    return mediator_main(node_spec, __doc__ or "", argv)
 
 
 if __name__ == "__main__":

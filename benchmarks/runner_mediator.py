@@ -8,7 +8,6 @@ plain-zenoh floor, so RADIC's figure splits into transport, project plumbing and
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -17,7 +16,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from protocol import keys  # noqa: E402
 from protocol.bus import DropOldest, Fifo, Latest  # noqa: E402
 from protocol.messages import CmdVel, Encoders, Message, Plan, Scan, Sonar  # noqa: E402
-from protocol.node import Input, NodeSpec, Out, Output, add_bus_args, serve  # noqa: E402
+from protocol.node import Input, NodeSpec, Out, Output  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from passthrough_mediator import mediator_main  # noqa: E402
 
 
 def node_spec(robot: str) -> NodeSpec:
@@ -48,12 +50,7 @@ def node_spec(robot: str) -> NodeSpec:
 
 def main(argv: list[str] | None = None) -> int:
     """Run it as component ``radic``."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--scenario", help="accepted for the launcher's placeholders; unused")
-    p.add_argument("--set", action="append", default=[], help="accepted; unused")
-    add_bus_args(p)
-    args = p.parse_args(argv)
-    return serve(node_spec(args.robot), args)
+    return mediator_main(node_spec, __doc__ or "", argv)
 
 
 if __name__ == "__main__":

@@ -755,6 +755,20 @@ class MemoryBus(_BusBase):
         await super().aclose()
 
 
+T = TypeVar("T")
+
+
+def _register(registry: list[T], entry: T) -> Callable[[], None]:
+    """Append ``entry`` to ``registry``; returns the call that removes it (idempotent)."""
+    registry.append(entry)
+
+    def undeclare() -> None:
+        if entry in registry:
+            registry.remove(entry)
+
+    return undeclare
+
+
 class MemoryNetwork:
     """The shared medium of several :class:`MemoryBus` instances: their listeners,
     queryables and liveliness tokens."""
@@ -785,25 +799,11 @@ class MemoryNetwork:
 
     def add_listener(self, pattern: str, callback: RawCallback) -> Callable[[], None]:
         """Deliver payloads on keys matching ``pattern`` to ``callback``; returns the undo."""
-        entry = (pattern, callback)
-        self._listeners.append(entry)
-
-        def undeclare() -> None:
-            if entry in self._listeners:
-                self._listeners.remove(entry)
-
-        return undeclare
+        return _register(self._listeners, (pattern, callback))
 
     def add_queryable(self, pattern: str, handler: Handler) -> Callable[[], None]:
         """Answer queries matching ``pattern`` with ``handler``; returns the undo."""
-        entry = (pattern, handler)
-        self._queryables.append(entry)
-
-        def undeclare() -> None:
-            if entry in self._queryables:
-                self._queryables.remove(entry)
-
-        return undeclare
+        return _register(self._queryables, (pattern, handler))
 
     def matched(self, key: str) -> bool:
         """Whether any listener matches ``key``."""
