@@ -390,13 +390,23 @@ class Child:
     cpu_last: float = 0.0
 
     def start(self) -> None:
-        """Start the process in its own process group, its stdout joined to our stderr."""
+        """Start the process in its own process group, its stdout joined to our stderr.
+
+        The child's environment names this launcher (``protocol.node.PARENT_ENV``), so a
+        component run through ``run_node``/``serve`` dies with it, ``kill -9`` included. The
+        Linux parent-death signal it arms fires when the *thread* that spawned it exits:
+        call this only from the launcher's main thread (the event loop's), as ``run`` and
+        ``_watch_children`` do.
+        """
+        from protocol.node import PARENT_ENV
+
         self.proc = subprocess.Popen(
             self.argv,
             cwd=ROOT,
             stdout=sys.stderr,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
+            env={**os.environ, PARENT_ENV: str(os.getpid())},
         )
         self.cpu_base = 0.0
         self.cpu_last = 0.0

@@ -57,7 +57,9 @@ is counted as invalid, logged (rate-limited) and, if the input has ``on_invalid`
 answered with what that returns; it never counts as a handler failure.
 
 ``run_node`` and ``serve`` open the zenoh session, stop on SIGINT or SIGTERM, and close
-the session in a ``finally`` so the process exits promptly.
+the session in a ``finally`` so the process exits promptly. A process that ``run_all.py``
+started (``RADIC_PARENT_PID`` in its environment) also stops when the launcher dies, however
+it dies: see :func:`die_with_parent`.
 """
 
 from __future__ import annotations
@@ -71,6 +73,7 @@ import inspect
 import itertools
 import logging
 import math
+import os
 import signal
 import sys
 import threading
@@ -607,18 +610,153 @@ def setup_logging(level: str, component: str) -> None:
     )
 
 
-async def _serve(component: str, args: argparse.Namespace, main: Main) -> int:
+PARENT_ENV = "RADIC_PARENT_PID"
+"""Environment variable ``run_all.py`` sets in its children's environment: its own pid."""
+
+PARENT_POLL_S = 0.5
+"""How often [wall s] the portable fallback looks whether the launcher is gone."""
+
+ORPHAN_EXIT_S = 1.0
+"""The wall seconds a stopping node whose launcher is gone has to shut down cleanly before
+it ends itself with ``os._exit``: nothing else is left to kill it."""
+
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def _pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (a dead launcher not yet reaped)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            stat = fh.read()
+    except OSError:
+        # gone since os.kill, or no /proc (not Linux): os.kill's answer is all there is
+        return not os.path.isdir("/proc/self")
+    state = stat[stat.rindex(b")") + 2 :][:1]  # the field after "(comm)"
+    return state not in (b"Z", b"X")
+
+
+def _set_pdeathsig(signum: int) -> bool:
+    """Ask Linux to send ``signum`` to this process when its parent dies; False if it can't."""
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        # prctl is variadic: pass the arguments as the unsigned longs the kernel reads
+        args = (ctypes.c_ulong(signum), ctypes.c_ulong(0), ctypes.c_ulong(0), ctypes.c_ulong(0))
+        if libc.prctl(ctypes.c_int(_PR_SET_PDEATHSIG), *args) != 0:
+            log.warning("prctl(PR_SET_PDEATHSIG): %s", os.strerror(ctypes.get_errno()))
+            return False
+    except (OSError, AttributeError) as exc:
+        log.warning("prctl(PR_SET_PDEATHSIG) unavailable: %s", exc)
+        return False
+    return True
+
+
+def die_with_parent() -> Callable[[], bool] | None:
+    """Make this process die with the launcher that started it; returns a test for "the
+    launcher is gone" (for :func:`_serve`'s fallback watcher), or None if there is none.
+
+    Armed only when ``RADIC_PARENT_PID`` names the launcher (``run_all.py`` sets it for its
+    children): a component started by hand from a shell keeps running when the shell exits.
+
+    On Linux the kernel sends SIGTERM when the parent dies (``PR_SET_PDEATHSIG``), and the
+    SIGTERM handler stops the node as usual. The signal fires when the parent *thread* that
+    spawned this process exits, not the parent process: ``run_all.py`` spawns its children
+    from its main thread (the event loop's), which lives as long as the launcher. (A killed
+    launcher's threads exit one by one: the signal may come before the others have, while
+    ``os.getppid()`` still names the launcher.) The parent may die before the ``prctl``:
+    the parent is looked at again after it. The portable fallback is the returned test,
+    polled by :func:`_serve`: the parent pid changes when the process is re-parented (to
+    init or a subreaper). When something sits between the launcher and this process (a
+    wrapper shell, a component's own helper), no parent-death signal is armed and the test
+    is whether the launcher's pid is still alive.
+
+    Raises SystemExit if the launcher is already gone.
+    """
+    raw = os.environ.get(PARENT_ENV)
+    if not raw:
+        return None
+    try:
+        launcher = int(raw)
+    except ValueError:
+        log.warning("ignoring %s=%r: not a process id", PARENT_ENV, raw)
+        return None
+    if launcher <= 1:
+        return None
+
+    def launcher_dead() -> bool:
+        return not _pid_alive(launcher)
+
+    def reparented() -> bool:
+        return os.getppid() != launcher
+
+    if reparented():
+        if launcher_dead():
+            log.warning("parent gone (launcher pid %d): exiting", launcher)
+            raise SystemExit(0)
+        return launcher_dead  # not the launcher's own child: watch the launcher's pid
+    if sys.platform.startswith("linux") and _set_pdeathsig(signal.SIGTERM) and reparented():
+        log.warning("parent gone (launcher pid %d): exiting", launcher)
+        raise SystemExit(0)  # it died between the first look and the prctl
+    return reparented
+
+
+def _exit_when_orphaned(gone: Callable[[], bool], delay: float) -> None:
+    """From ``delay`` s on, end the process with ``os._exit`` as soon as ``gone()``: once
+    the launcher is gone nothing is left to SIGKILL a shutdown that hangs (a live launcher
+    does, after its own grace). A daemon thread, so a clean exit never waits for it; it
+    polls the wall clock, which is right for process supervision."""
+
+    def run() -> None:
+        time.sleep(delay)
+        while not gone():
+            time.sleep(0.1)
+        log.error("still running %.1f s after stopping, the launcher gone: exiting hard", delay)
+        os._exit(1)
+
+    threading.Thread(target=run, name="orphan-exit", daemon=True).start()
+
+
+async def _serve(
+    component: str,
+    args: argparse.Namespace,
+    main: Main,
+    parent_gone: Callable[[], bool] | None = None,
+) -> int:
     loop = asyncio.get_running_loop()
     task = asyncio.current_task()
     assert task is not None
-    stop_signal: list[int] = []
+    stop_reason: list[str] = []
 
-    def on_signal(signum: int) -> None:
-        stop_signal.append(signum)
+    def stop(reason: str) -> None:
+        if not stop_reason and parent_gone is not None:
+            # The parent-death SIGTERM may come while the launcher is still dying (it fires
+            # when the spawning thread exits, before the rest of the process): whether the
+            # launcher is gone is known for sure only later, so the guard looks again.
+            if reason != "parent gone" and parent_gone():
+                reason += " (parent gone)"
+            _exit_when_orphaned(parent_gone, ORPHAN_EXIT_S)
+        stop_reason.append(reason)
         task.cancel()
 
     for signum in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(signum, on_signal, signum)
+        loop.add_signal_handler(signum, stop, signal.Signals(signum).name)
+
+    async def watch_parent(gone: Callable[[], bool]) -> None:
+        # The portable fallback for the parent-death signal. Wall-clock polling is right
+        # here: this is process supervision (is the launcher still there?), not control
+        # logic that must follow sim time.
+        while not gone():
+            await asyncio.sleep(PARENT_POLL_S)
+        if not stop_reason:
+            stop("parent gone")
+
     try:
         bus = ZenohBus.open(
             component,
@@ -631,13 +769,16 @@ async def _serve(component: str, args: argparse.Namespace, main: Main) -> int:
     except (BusError, ValueError) as exc:
         log.error("%s", exc)
         return 2
+    watcher = asyncio.create_task(watch_parent(parent_gone)) if parent_gone else None
     try:
         await main(bus, args)
     except asyncio.CancelledError:
-        if not stop_signal:
+        if not stop_reason:
             raise
-        log.info("stopping on %s", signal.Signals(stop_signal[0]).name)
+        log.info("stopping on %s", stop_reason[0])
     finally:
+        if watcher is not None:
+            watcher.cancel()
         await bus.aclose()
     return 0
 
@@ -656,6 +797,10 @@ def run_node(component: str, args: argparse.Namespace, main: Main) -> int:
     """Run ``main(bus, args)`` as component ``component``; returns the exit code."""
     setup_logging(getattr(args, "log_level", "INFO"), component)
     try:
-        return asyncio.run(_serve(component, args, main))
+        parent_gone = die_with_parent()
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    try:
+        return asyncio.run(_serve(component, args, main, parent_gone))
     except KeyboardInterrupt:
         return 0

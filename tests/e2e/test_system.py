@@ -27,8 +27,11 @@ def run_all(*args: str, record: Path | None = None) -> dict[str, Any]:
     if record is not None:
         argv += ["--record", str(record)]
     proc = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=WALL_TIMEOUT)
-    assert proc.returncode == 0, proc.stderr[-4000:]
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    assert proc.stdout.strip(), proc.stderr[-4000:]
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    # the exit code tells the outcome: 0 only for an ok mission, 1 for a failed one
+    assert proc.returncode == (0 if summary["ok"] else 1), proc.stderr[-4000:]
+    return summary
 
 
 def test_radic_only_square_reaches_all_points_in_order(tmp_path: Path) -> None:
