@@ -487,6 +487,15 @@ class Progress:
     done: bool = False
     status: RadicStatus | None = None
     rejected: list[str] = field(default_factory=list)
+    """Why the run failed: a planner failure, or the navigator rejecting one of our plans."""
+    ours: set[int] = field(default_factory=set)
+    """Plan ids the launcher sent or the planner announced (``planned``)."""
+    foreign_rejected: list[tuple[int, str]] = field(default_factory=list)
+    """(plan id, reason) of rejected events for plans not (yet) known as ours: they do
+    not fail the run (a malformed foreign payload has plan id -1) unless the id is
+    announced later (the planner's event may arrive after the navigator's answer)."""
+    ended: dict[int, str] = field(default_factory=dict)
+    """Plan id -> ``superseded`` or ``cancelled`` with its reason, for our plans."""
     trajectory: list[tuple[float, float, float, float]] = field(default_factory=list)
     events: list[dict[str, Any]] = field(default_factory=list)
     estimates: list[tuple[float, float, float, float]] = field(default_factory=list)
@@ -516,11 +525,41 @@ class Progress:
             return 0.0
         return metrics.path_length(_xy(self.trajectory[self.i_motion : self.i_end]))
 
+    def own(self, plan_id: int) -> None:
+        """``plan_id`` was sent by the launcher or announced by the planner: progress
+        follows it (the newest), and a rejection of it fails the run."""
+        self.ours.add(plan_id)
+        self._follow(plan_id)
+        for pid, reason in list(self.foreign_rejected):
+            if pid == plan_id:
+                self.foreign_rejected.remove((pid, reason))
+                self.rejected.append(reason)
+
+    def _follow(self, plan_id: int) -> None:
+        if plan_id != self.plan_id:
+            self.plan_id = plan_id
+            self.reached.clear()
+            self.skipped.clear()
+
+    def on_plan(self, msg: Plan) -> None:
+        """A plan seen on the plan key: progress follows it (its id and points)."""
+        self._follow(msg.plan_id)
+        self.points = msg.points
+
     def on_event(self, msg: RadicEvent) -> None:
-        """Track reached / skipped / done for the current plan."""
+        """Track reached / skipped / done for the current plan. A rejection fails the
+        run only for one of our plans (:meth:`own`); superseded and cancelled end one of
+        our plans without failing (a newer plan is followed, or the run is not done)."""
         self.events.append(msg.to_dict())
         if msg.kind == "rejected":
-            self.rejected.append(msg.reason)
+            if msg.plan_id in self.ours:
+                self.rejected.append(msg.reason)
+            else:
+                self.foreign_rejected.append((msg.plan_id, msg.reason))
+            return
+        if msg.kind in ("superseded", "cancelled"):
+            if msg.plan_id in self.ours or msg.plan_id == self.plan_id:
+                self.ended[msg.plan_id] = f"plan {msg.plan_id} {msg.kind}: {msg.reason}"
             return
         if self.plan_id is not None and msg.plan_id != self.plan_id:
             return
@@ -583,8 +622,15 @@ class Progress:
             "contacts": self.contacts,
             "cpu_percent": {k: round(v, 2) for k, v in cpu.items()},
             **extra,
-            "failed": failed or (self.rejected[-1] if self.rejected else None),
+            "failed": failed or (self.rejected[-1] if self.rejected else None) or self._ended(),
         }
+
+    def _ended(self) -> str | None:
+        """Why the followed plan stopped short (cancelled or superseded), if it did and
+        the run is not done."""
+        if self.done or self.plan_id is None:
+            return None
+        return self.ended.get(self.plan_id)
 
     def localization_error(self) -> float:
         """Mean distance [m] between the navigator's pose estimates and the truth at that time."""
@@ -796,15 +842,15 @@ class Launcher:
                     prog.status = msg
                 elif name == "planner":
                     prog.events.append(msg.to_dict())
+                    if msg.kind == "planned" and msg.plan_id is not None:
+                        prog.own(msg.plan_id)
                     if msg.kind == "failed":
                         prog.rejected.append(f"planner: {msg.reason}")
                         self.done_event.set()
                 elif name == "estimate":
                     prog.estimates.append((msg.t, msg.x, msg.y, msg.theta))
                 elif name == "plan":
-                    prog.plan_id, prog.points = msg.plan_id, msg.points
-                    prog.reached.clear()
-                    prog.skipped.clear()
+                    prog.on_plan(msg)
 
         await asyncio.gather(*(pump(n) for n in subs))
 
@@ -834,6 +880,7 @@ class Launcher:
             print(f"[run_all] goal sent: {goal}", file=sys.stderr, flush=True)
         elif ("radic" in names or "baseline" in names) and task.points:
             plan = Plan(t=t, plan_id=1, points=task.points, speed=task.speed)
+            self.progress.own(plan.plan_id)
             self.bus.publish(keys.plan(robot), plan)
             print(
                 f"[run_all] plan sent: {len(task.points)} points at {task.speed} m/s",

@@ -465,7 +465,7 @@ def message(cls: type[M]) -> type[M]:
 Point = tuple[float, float]
 Polygon = tuple[Point, ...]
 
-EVENT_KINDS = ("reached", "skipped", "done", "rejected")
+EVENT_KINDS = ("reached", "skipped", "done", "rejected", "superseded", "cancelled")
 
 
 @message
@@ -599,7 +599,9 @@ class RadicStatus(Message):
 
 @message
 class RadicEvent(Message):
-    """A progress event: ``kind`` is reached, skipped, done or rejected; ``index`` a plan index."""
+    """A progress event: ``kind`` is reached or skipped (``index`` a plan index), or one of
+    the terminal kinds done, superseded, cancelled (an accepted plan's end) or rejected
+    (a refused plan)."""
 
     __reliable__ = True
 

@@ -577,13 +577,24 @@ class NavAction(NamedTuple):
 
 @dataclass(frozen=True, slots=True)
 class NavEvent:
-    """An event for the node: kind in {"reached", "skipped", "done", "rejected"}."""
+    """An event for the node: kind in {"reached", "skipped", "done", "rejected",
+    "superseded", "cancelled"} (the last four and done are terminal: see
+    :meth:`NavigationRadic.submit_plan`)."""
 
     t: float
     plan_id: int
     kind: str
     index: int | None
     reason: str = ""
+
+
+@dataclass(slots=True)
+class _PlanTrack:
+    """An accepted plan between its first update and its terminal event: its id and
+    the number of its plan points not yet reached or skipped."""
+
+    plan_id: int
+    left: int
 
 
 class PlanRejected(ValueError):
@@ -627,34 +638,44 @@ class NavigationAdapter:
         return (Within(eps),)
 
     def convert_goal(
-        self, d_goals: NavPlan | None, g_strat: GoalStrategy, state: NavState | None
+        self,
+        d_goals: NavPlan | Sequence[NavPlan] | None,
+        g_strat: GoalStrategy,
+        state: NavState | None,
     ) -> list[Goal[NavPoint]]:
-        """F1: plan points -> odom-frame goals with C_G; plus avoid-past repulsors."""
+        """F1: plan points -> odom-frame goals with C_G; plus avoid-past repulsors.
+
+        ``d_goals``: one plan, or several queued in order (each keeps its plan id; the
+        floating points of each later one start from the previous plan's last point)."""
         cfg = self.config
         out: list[Goal[NavPoint]] = []
-        if d_goals is not None:
-            here = (0.0, 0.0, 0.0) if state is None else (state.x, state.y, state.theta)
-            hx, hy, _ = self.odom_to_map(*here)
+        plans = () if d_goals is None else (d_goals,) if isinstance(d_goals, NavPlan) else d_goals
+        here = (0.0, 0.0, 0.0) if state is None else (state.x, state.y, state.theta)
+        start = self.odom_to_map(*here)[:2]
+        prev: tuple[float, float] | None = (here[0], here[1])
+        for plan in plans:
+            if not plan.points:
+                continue
+            plan_conds = self._conditions(cfg.epsilon)
+            float_conds = self._conditions(cfg.floating_epsilon)
             seq = floating_sequence(
-                d_goals.points,
-                speed=d_goals.speed,
+                plan.points,
+                speed=plan.speed,
                 c=cfg.floating_c,
                 floating=cfg.floating_points,
                 type2=cfg.floating_type2,
-                start=(hx, hy),
+                start=start,
             )
-            plan_conds = self._conditions(cfg.epsilon)
-            float_conds = self._conditions(cfg.floating_epsilon)
-            prev: tuple[float, float] | None = (here[0], here[1])
+            start = plan.points[-1]
             for p in seq:
                 ox, oy = self.map_to_odom(p.x, p.y)
                 value = NavPoint(
                     p.kind,
-                    d_goals.plan_id,
+                    plan.plan_id,
                     p.index,
                     ox,
                     oy,
-                    d_goals.speed,
+                    plan.speed,
                     f=p.f,
                     placed=p.kind != "outgoing2",
                 )
@@ -1030,13 +1051,12 @@ class NavigationRadic:
         self.core = Radic(adapter=self.adapter)
         self.strategy = OrderedBlocking(append=config.append_plans)
         self.odom = DeadReckoning(geometry=geometry)
-        self._pending: NavPlan | None = None
-        self.plan_id = 0
+        self._pending: list[NavPlan] = []  # accepted, applied at the next update
+        self._plans: list[_PlanTrack] = []  # applied and not ended: current, then queued
+        self._last_id = 0  # the last plan (or empty plan) applied
         self.total = 0
         self.reached = 0
         self.skipped = 0
-        self._plan_points_left = 0
-        self._have_plan = False
         self._v_r_max = 0.0
         self._ranges: dict[str, tuple[float, np.ndarray]] = {}
         self._fov: dict[str, tuple[float, float]] = {}
@@ -1112,11 +1132,10 @@ class NavigationRadic:
     def validate_plan(
         self, points: Sequence[Sequence[float]], speed: float | None, frame: str = "map"
     ) -> tuple[tuple[tuple[float, float], ...], float]:
-        """Checked points and speed, or :class:`PlanRejected` naming the reason."""
+        """Checked points and speed, or :class:`PlanRejected` naming the reason. No
+        points is valid: the empty plan cancels (see :meth:`submit_plan`)."""
         if frame != "map":
             raise PlanRejected(f"frame {frame!r} is not 'map'")
-        if len(points) == 0:
-            raise PlanRejected("plan has no points")
         if len(points) > self.config.max_plan_points:
             raise PlanRejected(
                 f"plan has {len(points)} points, more than max_plan_points="
@@ -1144,49 +1163,102 @@ class NavigationRadic:
         speed: float | None = None,
         frame: str = "map",
     ) -> list[NavEvent]:
-        """Queue a plan for the next update (replaces or appends per config). Returns
-        a ``rejected`` event when invalid; the current plan then stays."""
+        """Accept a plan for the next update, or refuse it; returns the events.
+
+        The plan lifecycle: every accepted plan id with points gets exactly one
+        terminal event, ``done`` (all its points reached or skipped), ``superseded`` or
+        ``cancelled``; an invalid plan gets ``rejected`` and the current plan stays.
+
+        * A plan with points replaces the current one (``superseded`` for the current
+          plan's id at the update that applies the new plan, or right away for a plan
+          still waiting for its first update), or with ``append_plans`` is queued
+          behind it and keeps its own id (its own ``done`` once its points are over).
+        * A plan without points cancels: ``cancelled`` for the current, queued and
+          waiting plans' ids, at once; the plan goals leave M and the reactive commands
+          pass through, as with no plan. The empty plan itself gets no event (nor any
+          when there is nothing to cancel: it is simply acknowledged); the status then
+          carries its id, with nothing remaining.
+        """
         try:
             pts, s = self.validate_plan(points, speed, frame)
         except PlanRejected as e:
             return [NavEvent(t, plan_id, "rejected", None, str(e))]
+        if not pts:
+            return self._cancel(t, plan_id)
         events: list[NavEvent] = []
-        old = self._pending
-        if old is not None and self.config.append_plans:
-            # two plans before one update: queue both, in order, under the newer id
-            pts = (*old.points, *pts)
-        elif old is not None:
-            events.append(
-                NavEvent(
-                    t,
-                    old.plan_id,
-                    "rejected",
-                    None,
-                    f"superseded by plan {plan_id} before it started",
+        if not self.config.append_plans:
+            for old in self._pending:
+                events.append(
+                    NavEvent(
+                        t,
+                        old.plan_id,
+                        "superseded",
+                        None,
+                        f"superseded by plan {plan_id} before it started",
+                    )
                 )
-            )
-        self._pending = NavPlan(plan_id, pts, s)
+            self._pending = []
+        self._pending.append(NavPlan(plan_id, pts, s))
+        return events
+
+    def _cancel(self, t: float, plan_id: int) -> list[NavEvent]:
+        """The empty plan ``plan_id``: cancel every plan (current, queued, waiting)."""
+        reason = f"cancelled by plan {plan_id}"
+        ids = [p.plan_id for p in self._plans] + [p.plan_id for p in self._pending]
+        events = [NavEvent(t, i, "cancelled", None, reason) for i in ids]
+        self._pending = []
+        self._plans = []
+        self.core.memory.discard_where(lambda g: g.ordered)
+        self.adapter.pursuing = False
+        self._last_id = plan_id
+        self.total = self.reached = self.skipped = 0
+        return events
+
+    def _apply_pending(self, t: float) -> tuple[tuple[NavPlan, ...] | None, list[NavEvent]]:
+        """The waiting plans for this update (D-goals), and ``superseded`` events for
+        the plans they replace."""
+        if not self._pending:
+            return None, []
+        plans, self._pending = tuple(self._pending), []
+        events: list[NavEvent] = []
+        if not self.config.append_plans:
+            reason = f"superseded by plan {plans[-1].plan_id}"
+            events = [NavEvent(t, p.plan_id, "superseded", None, reason) for p in self._plans]
+            self._plans = []
+            self.total = self.reached = self.skipped = 0
+        for p in plans:
+            self._plans.append(_PlanTrack(p.plan_id, len(p.points)))
+            self.total += len(p.points)
+        self._last_id = plans[-1].plan_id
+        return plans, events
+
+    def _count(self, t: float, plan_id: int, kind: str, index: int, reason: str) -> list[NavEvent]:
+        """A plan point of ``plan_id`` ended (``kind`` reached or skipped): its event, and
+        ``done`` when it was the plan's last."""
+        events = [NavEvent(t, plan_id, kind, index, reason)]
+        if kind == "reached":
+            self.reached += 1
+        else:
+            self.skipped += 1
+        for k, track in enumerate(self._plans):
+            if track.plan_id == plan_id:
+                track.left -= 1
+                if track.left <= 0:
+                    del self._plans[k]
+                    events.append(NavEvent(t, plan_id, "done", None, ""))
+                break
         return events
 
     def on_reactive(self, *, t: float, v: float, w: float) -> tuple[float, float, list[NavEvent]]:
         """One intercepted reactive command (v [m/s], w [rad/s]) at sim time t [s]:
         runs updateRADIC and returns the command to publish plus events."""
-        d_goals, self._pending = self._pending, None
-        events: list[NavEvent] = []
-        if d_goals is not None:
-            if not self.config.append_plans:
-                self.total = self.reached = self.skipped = 0
-                self._plan_points_left = 0
-            self.plan_id = d_goals.plan_id
-            self.total += len(d_goals.points)
-            self._plan_points_left += len(d_goals.points)
-            self._have_plan = True
+        d_goals, events = self._apply_pending(t)
         if self.config.range_guard:
             pts, goal_pts, fov = self._fresh_points(t)
         else:
             pts, goal_pts, fov = None, None, (-math.pi, math.pi)
         sense = NavSense(t, self.odom.pose, pts, goal_pts, fov)
-        self.adapter.pursuing = self._have_plan
+        self.adapter.pursuing = bool(self._plans)
         if v > self._v_r_max:
             self._v_r_max = v
         space = self._fresh_cache[2] if pts is not None else None
@@ -1201,15 +1273,7 @@ class NavigationRadic:
             reason = r.condition.name
             if p.moved > 0.0:
                 reason += f" (moved {p.moved:.2f} m clear of an obstacle)"
-            if kind == "reached":
-                self.reached += 1
-            else:
-                self.skipped += 1
-            self._plan_points_left -= 1
-            events.append(NavEvent(t, p.plan_id, kind, p.index, reason))
-        if self._have_plan and self._plan_points_left == 0:
-            self._have_plan = False
-            events.append(NavEvent(t, self.plan_id, "done", None, ""))
+            events += self._count(t, p.plan_id, kind, p.index, reason)
         ratio = v / self._v_r_max if self._v_r_max > 0 else 1.0
         cmd_v, cmd_w = to_cmd(action, self.config, ratio)
         if action.steered and cmd_v > 0.0 and pts is not None:
@@ -1243,12 +1307,26 @@ class NavigationRadic:
                 return p.index + 1 if p.kind in ("outgoing", "outgoing2") else p.index
         return None
 
+    @property
+    def plan_id(self) -> int:
+        """The plan being pursued (the first of the queue); with none, the last plan
+        applied (an empty plan's id after a cancel; 0 before any)."""
+        return self._plans[0].plan_id if self._plans else self._last_id
+
+    @property
+    def remaining(self) -> int:
+        """Plan points not yet reached or skipped, over the current and queued plans."""
+        return sum(p.left for p in self._plans)
+
     def status(self) -> dict[str, Any]:
-        """Fields of a radic_status message (without t)."""
+        """Fields of a radic_status message (without t): ``plan_id`` (see
+        :attr:`plan_id`), ``active`` (its point being pursued), ``remaining`` (see
+        :attr:`remaining`); ``reached`` and ``skipped`` count since the last
+        replacement or cancel (with append_plans, over the queue)."""
         return {
             "plan_id": self.plan_id,
             "active": self.active_index(),
-            "remaining": self._plan_points_left,
+            "remaining": self.remaining,
             "reached": self.reached,
             "skipped": self.skipped,
         }

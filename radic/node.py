@@ -100,6 +100,7 @@ class RadicNode:
         self.robot = robot
         self.cfg = node_config or NodeConfig()
         self._odom_log = RateLimitedLog(log)
+        self._plan_log = RateLimitedLog(log)  # refused plans (a foreign client may flood)
         self.errors = 0  # messages whose handling raised (logged, then skipped)
         self.nav = NavigationRadic(config=nav_config, geometry=geometry, start_pose=start_pose)
         self.compass = CompassRadic(
@@ -232,16 +233,23 @@ class RadicNode:
         return []
 
     def on_plan(self, msg: Plan) -> Out:
-        """Validate and queue a plan; a rejected plan yields a ``rejected`` event."""
+        """Validate and queue a plan; a rejected plan yields a ``rejected`` event, an
+        accepted one may end others (``superseded``, or ``cancelled`` by an empty plan)."""
         self.last_t = max(self.last_t, msg.t)
         events = self.nav.submit_plan(
             t=msg.t, plan_id=msg.plan_id, points=msg.points, speed=msg.speed, frame=msg.frame
         )
-        if events:
-            log.warning("plan %d rejected: %s", msg.plan_id, events[0].reason)
-        else:
+        rejected = [e for e in events if e.kind == "rejected"]
+        if rejected:
+            self._plan_log.warn("rejected", f"plan {msg.plan_id} rejected: {rejected[0].reason}")
+        elif msg.points:
             log.info("plan %d accepted: %d points", msg.plan_id, len(msg.points))
-        return self._events(events)
+        else:
+            log.info("plan %d (empty) accepted: cancels %d plan(s)", msg.plan_id, len(events))
+        out = self._events(events)
+        if not msg.points and not rejected:
+            out.append((self.k_status, self.status(self.last_t)))
+        return out
 
     def stop(self, t: float) -> Out:
         """The safe output: a stop at sim time t [s]."""
@@ -252,7 +260,7 @@ class RadicNode:
         ``rejected`` event naming the reason; the current plan stands. Its plan id could
         not be read, so the event carries -1; it is stamped with the last sim time seen."""
         reason = f"malformed plan refused by the codec: {error}"
-        log.warning("%s", reason)
+        self._plan_log.warn("malformed", reason)
         return [
             (self.k_events, RadicEvent(t=self.last_t, plan_id=-1, kind="rejected", reason=reason))
         ]

@@ -117,3 +117,49 @@ def test_ok_needs_something_done_and_motion() -> None:
     assert _moved(run_all.Progress(), 0.0).summary("reactive", {}, None)["ok"] is False
     # the same run judged in a navigation mode, with nothing to navigate: not ok
     assert _moved(run_all.Progress(), 1.0).summary("radic-only", {}, None)["ok"] is False
+
+
+def test_only_a_rejection_of_our_own_plan_fails_the_run() -> None:
+    p = _progress()  # plan 7 seen on the plan key, reached/skipped/done: not ok (skipped)
+    p.own(7)
+    p.on_event(RadicEvent(t=0.41, plan_id=-1, kind="rejected", reason="malformed foreign"))
+    p.on_event(RadicEvent(t=0.42, plan_id=99, kind="rejected", reason="foreign plan"))
+    assert p.rejected == [] and len(p.foreign_rejected) == 2
+    assert [e["plan_id"] for e in p.events[-2:]] == [-1, 99]  # recorded all the same
+    assert p.summary("radic-only", {}, None)["failed"] is None
+    # the launcher's own plan (or one the planner announced) rejected: the run fails
+    p.on_event(RadicEvent(t=0.43, plan_id=7, kind="rejected", reason="too many points"))
+    s = p.summary("radic-only", {}, None)
+    assert s["ok"] is False and s["failed"] == "too many points"
+
+
+def test_a_rejection_before_the_planners_announcement_still_counts() -> None:
+    p = run_all.Progress(points=((1.0, 0.0),))
+    p.on_event(RadicEvent(t=1.0, plan_id=3, kind="rejected", reason="frame 'odom'"))
+    assert p.rejected == []
+    p.own(3)  # the planner's "planned" event for plan 3 arrives after RADIC's answer
+    assert p.rejected == ["frame 'odom'"] and p.foreign_rejected == []
+
+
+def test_superseded_plan_of_ours_is_not_a_failure_and_progress_follows_the_newest() -> None:
+    p = _moved(run_all.Progress(points=((1.0, 0.0),)), 1.0)
+    p.own(1)
+    p.on_event(RadicEvent(t=0.2, plan_id=1, kind="reached", index=0))
+    p.own(2)  # the planner replans
+    assert p.plan_id == 2 and p.reached == set()
+    p.on_event(RadicEvent(t=0.3, plan_id=1, kind="superseded", reason="superseded by plan 2"))
+    p.on_event(RadicEvent(t=0.3, plan_id=1, kind="done"))  # an old plan's: not ours to follow
+    assert not p.done and p.rejected == []
+    p.on_event(RadicEvent(t=0.4, plan_id=2, kind="reached", index=0))
+    p.on_event(RadicEvent(t=0.4, plan_id=2, kind="done"))
+    s = p.summary("hybrid", {}, None)
+    assert s["ok"] is True and s["failed"] is None and s["reached"] == 1
+
+
+def test_cancelled_followed_plan_is_named_when_the_run_is_not_done() -> None:
+    p = _moved(run_all.Progress(points=((1.0, 0.0),)), 1.0)
+    p.own(1)
+    p.on_event(RadicEvent(t=0.3, plan_id=1, kind="cancelled", reason="cancelled by plan 9"))
+    s = p.summary("radic-only", {}, None)
+    assert s["ok"] is False and s["failed"] == "plan 1 cancelled: cancelled by plan 9"
+    assert p.rejected == []  # a cancel does not stop the run by itself

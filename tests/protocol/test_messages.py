@@ -192,7 +192,7 @@ def test_plan_speed_must_be_positive(speed: float) -> None:
 
 
 def test_empty_plans_still_decode() -> None:
-    # RADIC rejects an empty plan with a ``rejected`` event; the codec must let it through.
+    # an empty plan cancels the current one (RADIC); the codec must let it through.
     plan = m.Plan.decode(msgpack.packb({"t": 1.0, "plan_id": 2, "points": [], "speed": 0.1}))
     assert plan.points == () and plan.speed == 0.1
 

@@ -388,7 +388,6 @@ def test_repulsors_never_block_plan_points(append):
 @pytest.mark.parametrize(
     ("points", "reason"),
     [
-        ([], "no points"),
         ([(0.0, float("nan"))], "not finite"),
         ([(0.0, 0.0)] * 11, "max_plan_points"),
         ([(0.0, float("inf"))], "not finite"),
@@ -435,7 +434,7 @@ def test_two_plans_before_one_update_are_not_lost():
             assert events == []
         else:
             (ev,) = events
-            assert ev.kind == "rejected" and ev.plan_id == 1 and "superseded" in ev.reason
+            assert ev.kind == "superseded" and ev.plan_id == 1 and "plan 2" in ev.reason
 
 
 def test_update_goal_visits_only_the_active_goal_with_many_queued():

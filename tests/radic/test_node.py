@@ -102,7 +102,11 @@ async def test_plan_steers_and_events_and_status_and_pose():
         await h.send(keys.plan(R), Plan(t=0.2, plan_id=5, points=((1.05, 2.0), (5.0, 5.0))))
         await h.send(keys.reactive_cmd_vel(R), CmdVel(t=0.3, v=0.3, w=0.0))
         ev = h.drain(h.events)
-        assert [(e.plan_id, e.kind, e.index) for e in ev] == [(5, "reached", 0)]
+        assert [(e.plan_id, e.kind, e.index) for e in ev] == [
+            (4, "superseded", None),
+            (5, "reached", 0),
+        ]
+        assert "superseded by plan 5" in ev[0].reason
         st = h.drain(h.status)[-1]
         assert (st.plan_id, st.active, st.remaining, st.reached) == (5, 1, 1, 1)
 
@@ -111,7 +115,7 @@ async def test_rejected_plans_name_the_reason_and_keep_current():
     async with Harness(["--start", "0,0,0", "--max-plan-points", "3"]) as h:
         await h.send(keys.plan(R), Plan(t=0.0, plan_id=1, points=((2.0, 0.0),)))
         await h.send(keys.reactive_cmd_vel(R), CmdVel(t=0.1, v=0.3, w=0.0))
-        await h.send(keys.plan(R), Plan(t=0.2, plan_id=2, points=()))
+        await h.send(keys.plan(R), Plan(t=0.2, plan_id=2, points=((0.0, 0.0),) * 5))
         await h.send(keys.plan(R), Plan(t=0.3, plan_id=3, points=((0.0, 0.0),) * 4))
         # what the codec refuses (NaN from a foreign client, garbage) is counted and
         # answered with a rejected event that names the field
@@ -128,7 +132,7 @@ async def test_rejected_plans_name_the_reason_and_keep_current():
             (-1, "rejected"),
             (-1, "rejected"),
         ]
-        assert "no points" in ev[0].reason and "max_plan_points" in ev[1].reason
+        assert "max_plan_points" in ev[0].reason and "max_plan_points" in ev[1].reason
         assert "points" in ev[2].reason and "finite" in ev[2].reason
         assert "not valid msgpack" in ev[3].reason and ev[3].t == pytest.approx(0.3)
         assert h.radic_bus.invalid == 2
