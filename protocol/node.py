@@ -236,13 +236,14 @@ class NodeSpec:
 class _Slot:
     """Runtime state of one inline input."""
 
-    __slots__ = ("inp", "limit", "seq", "received", "dropped", "invalid")
+    __slots__ = ("inp", "limit", "seq", "latest", "received", "dropped", "invalid")
 
     def __init__(self, inp: Input[Any]) -> None:
         self.inp = inp
         policy = inp.policy
         self.limit = policy.limit()
         self.seq = itertools.count(1)
+        self.latest = 0  # the newest sample's sequence number
         self.received = 0
         self.dropped = 0
         self.invalid = 0
@@ -268,14 +269,14 @@ class Runner:
         self._stopping = False
         self._thread: threading.Thread | None = None
         self._pending: collections.deque[tuple[_Slot, int, str, bytes]] = collections.deque()
-        self._slots = [_Slot(i) for i in spec.inputs if not i.on_loop]
-        self._last_seq = {id(s): 0 for s in self._slots}
+        self._slots = [_Slot(i) for i in spec.inputs]
+        self._inline = [s for s in self._slots if not s.inp.on_loop]
         self._writes = spec.writes()
         self._log = RateLimitedLog(log)
         self._t = -math.inf
         self._due = [-math.inf] * len(spec.periodic)
         self._undeclares: list[Callable[[], None]] = []
-        self._loop_inbox: asyncio.Queue[tuple[Input[Any], str, bytes]] | None = None
+        self._loop_inbox: asyncio.Queue[tuple[_Slot, str, bytes]] | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
 
     # -- hot path ------------------------------------------------------------------------
@@ -283,8 +284,7 @@ class Runner:
         # On zenoh's thread: queue and return at once, so zenoh keeps delivering while a
         # handler runs and the policy can skip what newer samples supersede. The dispatch
         # thread is woken only when it sleeps: a burst costs one wake-up.
-        seq = next(slot.seq)
-        self._last_seq[id(slot)] = seq
+        seq = slot.latest = next(slot.seq)
         self._pending.append((slot, seq, key, payload))
         if self._thread is None:
             self._drain_here()
@@ -305,7 +305,7 @@ class Runner:
         pending = self._pending
         while pending:
             slot, seq, key, payload = pending.popleft()
-            if slot.limit is not None and self._last_seq[id(slot)] - seq >= slot.limit:
+            if slot.limit is not None and slot.latest - seq >= slot.limit:
                 slot.dropped += 1
                 continue
             self._handle(slot, key, payload)
@@ -350,9 +350,17 @@ class Runner:
     def _run(self, what: str, fn: Callable[..., Any], *args: Any) -> None:
         try:
             outs = fn(*args)
+        except Exception as exc:  # one bad message must not stop the node: count, report
+            self._failed(what, exc)
+            return
+        self._emit(what, outs)
+
+    def _emit(self, what: str, outs: Out | None) -> None:
+        """Publish a handler's outputs; a bad output counts as that handler's failure."""
+        try:
             if outs:
                 self._publish(outs)
-        except Exception as exc:  # one bad message must not stop the node: count, report
+        except Exception as exc:
             self._failed(what, exc)
             return
         self._failing = 0
@@ -426,27 +434,25 @@ class Runner:
             self._t = t
 
     # -- loop side ----------------------------------------------------------------------
-    def _offer_loop(self, inp: Input[Any], key: str, payload: bytes) -> None:
+    def _offer_loop(self, slot: _Slot, key: str, payload: bytes) -> None:
         loop, inbox = self._loop, self._loop_inbox
         assert loop is not None and inbox is not None
         with contextlib.suppress(RuntimeError):  # the loop is closing
-            loop.call_soon_threadsafe(inbox.put_nowait, (inp, key, payload))
+            loop.call_soon_threadsafe(inbox.put_nowait, (slot, key, payload))
 
     async def _loop_worker(self) -> None:
         assert self._loop_inbox is not None
         while True:
-            inp, key, payload = await self._loop_inbox.get()
+            slot, key, payload = await self._loop_inbox.get()
             try:
-                msg = inp.msg_type.decode(payload)
+                msg = slot.inp.msg_type.decode(payload)
             except ProtocolError as exc:
-                self.bus.invalid += 1
-                self._log.warn(key, f"dropped malformed message on {key}: {exc}")
-                if inp.on_invalid is not None:
-                    with self._lock:
-                        self._run(key, inp.on_invalid, key, exc)
+                with self._lock:
+                    self._invalid(slot, key, exc)
                 continue
+            slot.received += 1
             try:
-                handler = cast(Callable[[Any, Bus], Awaitable[Out]], inp.handler)
+                handler = cast(Callable[[Any, Bus], Awaitable[Out]], slot.inp.handler)
                 outs = await handler(msg, self.bus)
             except Exception as exc:
                 with self._lock:
@@ -454,7 +460,7 @@ class Runner:
                 continue
             with self._lock:
                 self._note_time(getattr(msg, "t", -math.inf))
-                self._run(key, lambda o=outs: o)
+                self._emit(key, outs)
 
     async def _start(self, start: Callable[[Bus], Awaitable[Out]]) -> None:
         try:
@@ -464,7 +470,7 @@ class Runner:
                 self._failed("start", exc)
             return
         with self._lock:
-            self._run("start", lambda: outs)
+            self._emit("start", outs)
 
     async def _timer(self, timer: Timer) -> None:
         while True:
@@ -489,23 +495,17 @@ class Runner:
             bus.serve(q.key, self._locked(q.handler), direct=True)
         tasks: list[asyncio.Future[Any]] = []
         try:
-            if any(i.on_loop for i in spec.inputs):
+            if len(self._inline) < len(self._slots):
                 self._loop_inbox = asyncio.Queue()
                 tasks.append(asyncio.ensure_future(self._loop_worker()))
-            for inp in spec.inputs:
-                if inp.on_loop:
-                    self._undeclares.append(
-                        bus.listen(inp.key, functools.partial(self._offer_loop, inp))
-                    )
-            if self._slots and bus.threaded and not spec.inline:
+            if self._inline and bus.threaded and not spec.inline:
                 self._thread = threading.Thread(
                     target=self._dispatch, name=f"{spec.name}-dispatch", daemon=True
                 )
                 self._thread.start()
             for slot in self._slots:
-                self._undeclares.append(
-                    bus.listen(slot.inp.key, functools.partial(self._offer, slot))
-                )
+                offer = self._offer_loop if slot.inp.on_loop else self._offer
+                self._undeclares.append(bus.listen(slot.inp.key, functools.partial(offer, slot)))
             bus.ready()
             if spec.start is not None:
                 tasks.append(asyncio.ensure_future(self._start(spec.start)))
@@ -533,7 +533,7 @@ class Runner:
                 spec.stop()
 
     def stats(self) -> dict[str, Any]:
-        """Counters per inline input, plus handler errors and faults."""
+        """Counters per input, plus handler errors and faults."""
         out: dict[str, Any] = {
             s.inp.key: {"received": s.received, "dropped": s.dropped, "invalid": s.invalid}
             for s in self._slots
