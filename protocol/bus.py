@@ -36,6 +36,7 @@ from typing import Any, Generic, Protocol, TypeVar, runtime_checkable
 from protocol import keys
 from protocol.errors import ProtocolError
 from protocol.messages import Message
+from protocol.secure import CREDENTIALS_ENV, Credentials, CredentialsError
 
 log = logging.getLogger("protocol.bus")
 
@@ -337,8 +338,10 @@ def zenoh_config(
     connect: Iterable[str] | None = None,
     listen: Iterable[str] | None = None,
     mode: str = "client",
+    credentials: Credentials | None = None,
 ) -> Any:
-    """A zenoh Config: ``mode`` client by default, multicast scouting off, given endpoints."""
+    """A zenoh Config: ``mode`` client by default, multicast scouting off, given endpoints,
+    authenticating with ``credentials`` if given."""
     import json
 
     import zenoh
@@ -353,6 +356,8 @@ def zenoh_config(
     if listen:
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     conf.insert_json5("scouting/multicast/enabled", "false")
+    if credentials is not None:
+        credentials.apply(conf)
     return conf
 
 
@@ -388,17 +393,27 @@ class ZenohBus(_BusBase):
         listen: Iterable[str] | None = None,
         mode: str = "client",
         remaps: dict[str, str] | None = None,
+        credentials: Credentials | None = None,
     ) -> ZenohBus:
-        """Open a zenoh session (client of the router at ``connect`` by default)."""
+        """Open a zenoh session (client of the router at ``connect`` by default).
+
+        A router run with ``--secure`` wants a user and password: ``credentials``, else
+        those in the file the environment variable ``RADIC_ZENOH_CREDENTIALS`` names (see
+        ``protocol.secure``), else none."""
         import zenoh
 
         keys.alive(component, robot)  # validates both as key chunks before connecting
-        conf = zenoh_config(connect=connect, listen=listen, mode=mode)
+        try:
+            creds = credentials if credentials is not None else Credentials.from_env()
+        except CredentialsError as exc:
+            raise BusError(f"{exc} (from {CREDENTIALS_ENV})") from exc
+        conf = zenoh_config(connect=connect, listen=listen, mode=mode, credentials=creds)
         try:
             session = zenoh.open(conf)
         except Exception as exc:  # zenoh raises ZError without a stable subclass
             where = ", ".join(connect or [DEFAULT_ENDPOINT])
-            raise BusError(f"cannot open a zenoh session to {where}: {exc}") from exc
+            who = f" as user {creds.user!r}" if creds is not None else ""
+            raise BusError(f"cannot open a zenoh session to {where}{who}: {exc}") from exc
         return cls(session, component, robot, remaps)
 
     def _threadsafe(self, fn: Callable[..., None], *args: Any) -> None:

@@ -540,15 +540,19 @@ class Truth(Message):
 
 @message
 class Goal(Message):
-    """A goal for the planner: a named ``place`` of the map, or map-frame ``x``, ``y`` [m]."""
+    """A goal for the deliberative layer: a named ``place`` of the map, map-frame ``x``,
+    ``y`` [m], or ``points`` [[x, y], ...] [m] to pass in order (a task of fixed points).
+    ``speed`` [m/s] > 0 optionally limits the robot's speed on the way."""
 
     __reliable__ = True
 
-    __one_of__ = (("place",), ("x", "y"))
+    __one_of__ = (("place",), ("x", "y"), ("points",))
     t: float
     place: str | None = None
     x: float | None = None
     y: float | None = None
+    points: tuple[Point, ...] | None = None
+    speed: float | None = field(default=None, metadata={"above": 0.0})
 
 
 @message

@@ -1,7 +1,9 @@
 """A zenoh router on loopback: ``python -m protocol.router --port 7447``.
 
 ``run_all.py`` hosts the same router in-process; this command is for running components
-by hand or from tests without the launcher.
+by hand or from tests without the launcher. With ``--secure``, the launcher passes
+``open_router`` a :class:`protocol.secure.SecureRun`: the router then admits only the run's
+users and applies its ACL (see ``protocol.secure``).
 """
 
 from __future__ import annotations
@@ -14,17 +16,22 @@ import sys
 from typing import TYPE_CHECKING
 
 from protocol.bus import BusError, zenoh_config
+from protocol.secure import SecureRun
 
 if TYPE_CHECKING:  # zenoh is imported lazily at run time (see open_router)
     import zenoh
 
 
-def open_router(listen: list[str]) -> zenoh.Session:
-    """Open a zenoh session in router mode listening on ``listen`` endpoints."""
+def open_router(listen: list[str], secure: SecureRun | None = None) -> zenoh.Session:
+    """Open a zenoh session in router mode listening on ``listen`` endpoints; with
+    ``secure``, requiring its users' passwords and enforcing its ACL."""
     import zenoh
 
     try:
-        return zenoh.open(zenoh_config(mode="router", listen=listen))
+        conf = zenoh_config(mode="router", listen=listen)
+        if secure is not None:
+            secure.apply(conf)
+        return zenoh.open(conf)
     except Exception as exc:  # zenoh raises ZError; turn it into ours
         raise BusError(f"cannot start a zenoh router on {', '.join(listen)}: {exc}") from exc
 

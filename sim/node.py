@@ -20,8 +20,10 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from protocol import keys
@@ -38,6 +40,7 @@ from protocol.node import (
     run_spec,
     serve,
 )
+from sim import checkpoint as ckpt
 from sim.robot import CommandStatus
 from sim.scenario import ScenarioError, list_scenarios, load_scenario, parse_set_args
 from sim.simulation import Output as SimOutput
@@ -45,6 +48,7 @@ from sim.simulation import Rates, Simulation
 from sim.world import DT
 
 COMPONENT = "sim"
+CHECKPOINT_ENV = "RADIC_CHECKPOINT_DIR"
 REPORT_INTERVAL = 5.0  # wall seconds between real-time-factor checks
 MAX_BATCH = 10  # physics steps between yields to the event loop
 
@@ -96,10 +100,12 @@ class SimNode:
         rtf: float = 1.0,
         duration: float | None = None,
         report_interval: float = REPORT_INTERVAL,
+        checkpoint: Path | None = None,
     ) -> None:
         """sim: the simulation; rtf: real-time factor (> 0); duration [s of sim time] after
         which the node finishes (None: run until stopped); report_interval [s of wall
-        time]: how often to check the achieved factor."""
+        time]: how often to check the achieved factor; checkpoint: a file the world's
+        state is kept in (:mod:`sim.checkpoint`), resumed from if it exists."""
         if not rtf > 0:
             raise ValueError(f"--rtf must be > 0, got {rtf}")
         self.sim = sim
@@ -115,6 +121,38 @@ class SimNode:
         self._sim0 = sim.t
         self._report_wall = 0.0
         self._report_sim = sim.t
+        self.checkpoint = checkpoint
+        self.checkpoint_errors = 0
+        self.resumed = False
+        if checkpoint is not None:
+            self._resume(checkpoint)
+        self._ckpt_t = sim.t
+
+    def _resume(self, path: Path) -> None:
+        try:
+            data = ckpt.read(path)
+            if data is None:
+                return
+            ckpt.restore(self.sim, data, str(path))
+        except ckpt.CheckpointError as exc:
+            self.checkpoint_errors += 1
+            log.error("ignoring the checkpoint, starting the scenario afresh: %s", exc)
+            return
+        self.resumed = True
+        self._sim0 = self._report_sim = self.sim.t
+        if self._end is not None:
+            self._end += self.sim.t
+        log.warning("resumed the world from %s at t=%.2f s", path, self.sim.t)
+
+    def _save(self) -> None:
+        if self.checkpoint is None or self.sim.t - self._ckpt_t < ckpt.PERIOD_S:
+            return
+        self._ckpt_t = self.sim.t
+        try:
+            ckpt.write_atomic(self.checkpoint, ckpt.snapshot(self.sim))
+        except OSError as exc:
+            self.checkpoint_errors += 1
+            self._warn.warn("checkpoint", f"cannot write the checkpoint {self.checkpoint}: {exc}")
 
     def world_message(self, payload: bytes | None = None) -> World:
         """The ``sim/world`` reply: bounds, known and unknown static obstacles, moving ones."""
@@ -177,6 +215,7 @@ class SimNode:
         while n < MAX_BATCH and sim.t < target and not self.finished():
             out += self.step()
             n += 1
+        self._save()
         if now - self._report_wall >= self.report_interval:
             self.achieved_rtf = (sim.t - self._report_sim) / (now - self._report_wall)
             if self.achieved_rtf < 0.9 * self.rtf:
@@ -282,8 +321,24 @@ def build_parser() -> argparse.ArgumentParser:
         default=Rates.clock,
         help="sim/clock rate [Hz of sim time] (default: %(default)s)",
     )
+    parser.add_argument(
+        "--checkpoint",
+        type=Path,
+        metavar="FILE",
+        help="keep the world's state in FILE and resume from it on start (default: "
+        f"${CHECKPOINT_ENV}/sim.ckpt when the launcher sets {CHECKPOINT_ENV}, else none)",
+    )
     add_bus_args(parser)
     return parser
+
+
+def checkpoint_path(args: argparse.Namespace) -> Path | None:
+    """The checkpoint file: ``--checkpoint``, else ``sim.ckpt`` in the launcher's
+    checkpoint directory, else None."""
+    if getattr(args, "checkpoint", None) is not None:
+        return Path(args.checkpoint)
+    directory = os.environ.get(CHECKPOINT_ENV)
+    return Path(directory) / "sim.ckpt" if directory else None
 
 
 def make_simulation(args: argparse.Namespace) -> Simulation:
@@ -306,13 +361,14 @@ def spec_from_args(args: argparse.Namespace) -> NodeSpec:
                 f"--{flag.replace('_', '-')} must be a positive finite number, got {value}"
             )
     sim = getattr(args, "simulation", None) or make_simulation(args)
-    return node_spec(SimNode(sim=sim, rtf=args.rtf, duration=args.duration), args.robot)
+    node = SimNode(sim=sim, rtf=args.rtf, duration=args.duration, checkpoint=checkpoint_path(args))
+    return node_spec(node, args.robot)
 
 
 async def main(bus: Bus, args: argparse.Namespace) -> None:
     """Run the simulator node on ``bus``."""
     sim = args.simulation
-    node = SimNode(sim=sim, rtf=args.rtf, duration=args.duration)
+    node = SimNode(sim=sim, rtf=args.rtf, duration=args.duration, checkpoint=checkpoint_path(args))
     log.info("scenario %s: %d robot(s), rtf %g", sim.scenario.name, len(sim.robots), args.rtf)
     await run_spec(bus, node_spec(node, args.robot))
 

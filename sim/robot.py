@@ -288,6 +288,25 @@ class DiffDrive:
         ar = self.u_right * self.d_right / d
         return 0.5 * (al + ar), (ar - al) / self.b_actual
 
+    # -- checkpoints --------------------------------------------------------------------
+    def state(self) -> dict[str, Any]:
+        """What changes as the base runs, as plain data: wheel speeds [m/s], the command
+        in force (v [m/s], w [rad/s]) and its sim time [s], the cumulative ticks."""
+        return {
+            "wheels": [self.u_left, self.u_right],
+            "command": list(self._cmd),
+            "command_t": self._cmd_t,
+            "ticks": [self._ticks_left, self._ticks_right],
+        }
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Put back a :meth:`state` (already validated: pairs of floats, a float or None)."""
+        self.u_left, self.u_right = state["wheels"]
+        self._cmd = tuple(state["command"])
+        self._cmd_t = state["command_t"]
+        self._ticks_left, self._ticks_right = state["ticks"]
+        self._watchdog_tripped = False
+
     # -- encoders -----------------------------------------------------------------------
     def record_motion(self, ds: float, dtheta: float) -> None:
         """Count encoder ticks for the body's actual forward travel ds [m] and heading change

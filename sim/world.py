@@ -126,6 +126,20 @@ class MovingObstacle:
         else:
             self.done = True
 
+    def state(self) -> dict[str, Any]:
+        """Where it is [m] and where it heads (index of its next waypoint), as plain data."""
+        return {"position": list(self.body.position), "next": self._next, "done": self.done}
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Put back a :meth:`state`; ValueError if the waypoint index does not fit."""
+        nxt = int(state["next"])
+        if not 0 <= nxt < max(len(self.spec.waypoints), 1):
+            raise ValueError(f"next waypoint {nxt} of {len(self.spec.waypoints)}")
+        x, y = (float(v) for v in state["position"])
+        self.body.position = (x, y)
+        self._next = nxt
+        self.done = bool(state["done"])
+
     def polygon(self) -> Polygon:
         """The box's current corners [m] (map frame, CCW)."""
         return tuple(

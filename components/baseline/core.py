@@ -12,7 +12,11 @@ of events:
   navigator's map update and replan (at most ``navigator_replan_frequency``), the goal
   check, and the follower's P-D command with its laser collision stop; it returns the
   velocity command, the pose estimate and any progress events;
-* :meth:`set_plan` starts a new list of goals (a plan's points, or one goal).
+* :meth:`set_plan` starts a new list of goals (a plan's points, or one goal);
+  :meth:`cancel` drops them (the robot stops);
+* :meth:`resume_pose` and :meth:`resume_plan` restore what a checkpoint kept (a
+  restarted process): the pose estimate with the encoder ticks it belongs to, advanced by
+  the ticks counted since, and the goals from the first one not reached.
 
 Units: metres, seconds, radians; poses in the map frame. No clock, no network.
 """
@@ -119,9 +123,13 @@ class BaselineCore:
         self.default_speed = speed
         self.follower = TrajectoryFollower(config=self.robot_config, max_speed=speed)
         self.plan_id = 0
+        self.plan_speed: float | None = None  # the plan's own speed limit [m/s], if any
         self.have_encoders = False
-        self.pose = tuple(float(v) for v in start)
+        self.pose: tuple[float, float, float] = (float(start[0]), float(start[1]), float(start[2]))
+        self.pose_ticks: tuple[int, int] | None = None  # the encoder ticks of ``pose``
         self.scans = 0
+        self.init_std = (float(init_std_xy), float(init_std_theta))
+        self._resume: tuple[tuple[float, float, float], tuple[int, int]] | None = None
 
     # ------------------------------------------------------------------ inputs
     def set_plan(
@@ -134,13 +142,75 @@ class BaselineCore:
     ) -> None:
         """Pursue ``points`` (map frame [m]) as successive goals from sim time ``t`` [s]."""
         self.plan_id = int(plan_id)
+        self.plan_speed = speed
         self.navigator.set_goals(points, t)
-        limit = speed if speed is not None else self.default_speed
+        self._new_follower()
+
+    def _new_follower(self) -> None:
+        limit = self.plan_speed if self.plan_speed is not None else self.default_speed
         self.follower = TrajectoryFollower(config=self.robot_config, max_speed=limit)
+
+    @property
+    def active(self) -> bool:
+        """Whether a plan is being pursued (set, and not every goal reached or skipped)."""
+        return not self.navigator.done
+
+    def cancel(self, t: float, plan_id: int) -> None:
+        """Drop the goals (an empty plan ``plan_id`` at sim time ``t`` [s]): the robot stops."""
+        self.plan_id = int(plan_id)
+        self.plan_speed = None
+        self.navigator.set_goals([], t)
+        self._new_follower()  # no speed kept from before: the next command is a stop
+
+    def resume_pose(
+        self, pose: Sequence[float], ticks: tuple[int, int] | None, *, spread: float = 1.0
+    ) -> None:
+        """Restart the localizer around ``pose`` (x [m], y [m], theta [rad], map frame),
+        the estimate at encoder ``ticks``; the first encoder reading then advances it by
+        the ticks counted since (with ``ticks`` None, the pose is taken as it is).
+        ``spread`` scales the initial particle spread."""
+        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+        std_xy, std_th = self.init_std
+        self.localizer.initialize(x, y, th, std_xy=std_xy * spread, std_theta=std_th * spread)
+        self.pose = (x, y, th)
+        self._resume = None if ticks is None else ((x, y, th), (int(ticks[0]), int(ticks[1])))
+
+    def resume_plan(
+        self,
+        t: float,
+        points: Sequence[tuple[float, float]],
+        *,
+        plan_id: int,
+        index: int,
+        speed: float | None = None,
+        goal_since: float | None = None,
+    ) -> None:
+        """Continue plan ``plan_id``'s ``points`` at ``index``, the first goal not reached
+        or skipped, from sim time ``t`` [s] (``goal_since``: when that goal became current)."""
+        self.plan_id = int(plan_id)
+        self.plan_speed = speed
+        self.navigator.resume(points, index, t, goal_since)
+        self._new_follower()
 
     def on_encoders(self, t: float, left: int, right: int) -> None:
         """Integrate cumulative wheel ticks (sim time ``t`` [s])."""
-        self.odometry.update(int(left), int(right))
+        ticks = (int(left), int(right))
+        if self._resume is not None:
+            # Restarted: the checkpoint pose belongs to older ticks; bring it up to these.
+            (pose, since), self._resume = self._resume, None
+            moved = self.odometry.advance(pose, since, ticks)
+            travel = math.dist(moved[:2], pose[:2])
+            turn = abs(math.remainder(moved[2] - pose[2], math.tau))
+            std_xy, std_th = self.init_std
+            # Dead reckoning over the gap is uncertain in proportion to it (the MCL's a3/a1).
+            self.localizer.initialize(
+                *moved, std_xy=std_xy + 0.2 * travel, std_theta=std_th + 0.2 * turn
+            )
+            self.pose = moved
+        self.odometry.update(*ticks)
+        if not self.have_encoders:
+            # The localizer moves by odometry *changes*: these ticks are its reference.
+            self.localizer.motion_update(self.odometry.pose)
         self.have_encoders = True
 
     def on_scan(
@@ -160,6 +230,7 @@ class BaselineCore:
             integrated = self.localizer.update(self.odometry.pose, r, angles, range_max)
         pose = self.localizer.estimate()
         self.pose = pose
+        self.pose_ticks = self.odometry.ticks
         nav = self.navigator
         events = nav.progress(t, pose)
         replanned = nav.on_scan(t, pose, r, angles, range_max)

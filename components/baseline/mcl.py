@@ -136,6 +136,27 @@ class DiffDriveOdometry:
         self._last: tuple[int, int] | None = None
         self.pose = (0.0, 0.0, 0.0)
 
+    @property
+    def ticks(self) -> tuple[int, int] | None:
+        """The cumulative (left, right) ticks of :attr:`pose`, or None before any."""
+        return self._last
+
+    def advance(
+        self,
+        pose: tuple[float, float, float],
+        since: tuple[int, int],
+        ticks: tuple[int, int],
+    ) -> tuple[float, float, float]:
+        """``pose`` (x [m], y [m], theta [rad], any frame) moved by the wheel travel from
+        ticks ``since`` to ``ticks``, as one midpoint step: a pose recorded with the
+        ticks it belongs to, brought up to newer ticks (e.g. across a restart)."""
+        dl = (ticks[0] - since[0]) * self._m_per_tick
+        dr = (ticks[1] - since[1]) * self._m_per_tick
+        x, y, th, _ = diff_drive_step(
+            *pose, dl, dr, wheel_base=self._base, rule=HeadingRule.MIDPOINT
+        )
+        return (x, y, float(wrap_angle(th)))
+
     def update(self, left: int, right: int) -> tuple[float, float, float]:
         """Integrate new cumulative ticks; return the odom pose (x [m], y [m], theta [rad])."""
         if self._last is None:

@@ -605,6 +605,26 @@ class Navigator:
         self._need_plan = True
         self.done = not self.goals
 
+    def resume(
+        self,
+        goals: Sequence[tuple[float, float]],
+        index: int,
+        t: float,
+        goal_since: float | None = None,
+    ) -> None:
+        """Continue a list of goals at ``index`` (the first not reached or skipped) at sim
+        time ``t`` [s]: a navigator restarted from its checkpoint. ``goal_since`` [s] is
+        when that goal became current (its timeout runs from then), else ``t``."""
+        self.set_goals(goals, t)
+        self.index = max(0, min(int(index), len(self.goals)))
+        self._goal_t = t if goal_since is None else goal_since
+        self.done = self.index >= len(self.goals)
+
+    @property
+    def goal_since(self) -> float | None:
+        """Sim time [s] at which the current goal became current (None before any)."""
+        return self._goal_t
+
     @property
     def goal(self) -> tuple[float, float] | None:
         """The goal being pursued, or None."""

@@ -12,8 +12,20 @@ after CARMEN's localize, navigator and robot modules). It
   localize/navigate/follow cycle: 10 Hz), ``robot/<id>/plan`` (a plan's points become
   successive goals) and ``robot/<id>/goal`` (one goal, a place name or x, y);
 * publishes ``robot/<id>/cmd_vel``, its pose estimate on ``robot/<id>/baseline/pose`` and
-  progress events (reached / skipped / done, shaped as RADIC's) on
-  ``robot/<id>/baseline/events``.
+  progress events shaped as RADIC's on ``robot/<id>/baseline/events``: reached, skipped,
+  and the plan lifecycle: every plan or goal it takes ends in exactly one of done,
+  superseded (replaced by a newer one) or cancelled (by an empty plan, which stops the
+  robot and gets no event itself); one with a point outside the map (or an unknown
+  place) is rejected with a reason naming it, and the current plan stays. A goal (a
+  place, x, y, or points) gets the plan id after the highest seen.
+
+With ``RADIC_CHECKPOINT_DIR`` set (``run_all.py`` sets it), it keeps
+``baseline-<robot>.ckpt`` there (atomic JSON): its pose estimate with the encoder ticks it
+belongs to (every 0.5 s of sim time) and its plan with the index of the next goal (at
+every plan or progress change, before the events go out). Restarted, it resumes: the
+localizer starts around that pose advanced by the ticks counted since, and the plan goes
+on at the first goal not reached, so no point is reported twice or skipped. A file that
+cannot be used is reported (file and field) and ignored.
 
 It waits for a plan or goal message (``run_all.py --mode baseline`` sends the scenario's
 task as a plan, as it does for RADIC); with ``--task`` it instead starts the scenario's own
@@ -21,8 +33,8 @@ task (its points, or its goal) on the first scan, so ``sim`` + this node run a s
 alone. Every parameter is
 settable with ``--param NAME=VALUE`` using carmen.ini's name (``navigator_goal_size=0.3``,
 ``localize_num_particles=500``, ``robot_max_r_vel=0.8``); ``--print-config`` shows them.
-Bad input (a message that fails to decode, an unknown place) is logged, counted and
-skipped; it never stops the process.
+Bad input (a message that fails to decode, an unknown place) is logged (rate-limited),
+counted and skipped; it never stops the process.
 """
 
 from __future__ import annotations
@@ -33,15 +45,22 @@ import json
 import logging
 import math
 import sys
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from components.baseline.core import BaselineCore, map_with_walls
 from components.baseline.mcl import MCLConfig
 from components.baseline.navigator import NavigatorConfig, RobotConfig
 from components.grid import OccupancyGrid
+from components.planner.checkpoint import (
+    CheckpointError,
+    CheckpointFile,
+    checkpoint_file,
+    fingerprint,
+)
 from protocol import keys
-from protocol.bus import Bus, Fifo, Latest
-from protocol.messages import CmdVel, Encoders, Goal, Plan, Pose, RadicEvent, Scan
+from protocol.bus import Bus, Fifo, Latest, RateLimitedLog
+from protocol.messages import CmdVel, Encoders, Goal, Message, Plan, Pose, RadicEvent, Scan
 from protocol.node import Input, NodeSpec, Out, Output, add_bus_args, run_spec, serve
 
 COMPONENT = "baseline"
@@ -176,24 +195,112 @@ def task_points(scenario: Any) -> list[tuple[float, float]] | None:
     return None
 
 
+CHECKPOINT_FORMAT = "radic-baseline-checkpoint/1"
+
+CHECKPOINT_PERIOD = 0.5
+"""Sim seconds between checkpoints of the pose alone (a plan or progress change writes
+one at once)."""
+
+LABEL_CHARS = 60
+"""Longest part of a place name quoted in a log line or event (a goal may name 100 kB)."""
+
+
+def _label(place: str) -> str:
+    if len(place) <= LABEL_CHARS:
+        return repr(place)
+    return f"{place[:LABEL_CHARS]!r}... ({len(place)} characters)"
+
+
 class BaselineNode:
-    """The baseline's handlers, free of I/O: decoded messages in, core calls, what to
-    publish out (``on_*`` return ``[(key, message), ...]``)."""
+    """The baseline's handlers: decoded messages in, core calls, what to publish out
+    (``on_*`` return ``[(key, message), ...]``). Its only I/O is the checkpoint file it is
+    given, written before the handler's output goes out.
+
+    Plan lifecycle, as RADIC's: every plan (or goal) it takes ends in exactly one of
+    ``done``, ``superseded`` (a newer plan or goal replaced it) or ``cancelled`` (an empty
+    plan: the robot stops); a plan or goal it refuses (a point outside the map, an unknown
+    place) gets ``rejected`` with the reason, and the current plan stays. The empty plan
+    itself gets no event.
+    """
 
     def __init__(
-        self, core: BaselineCore, robot: str, scenario: Any, *, use_task: bool = True
+        self,
+        core: BaselineCore,
+        robot: str,
+        scenario: Any,
+        *,
+        use_task: bool = True,
+        checkpoint: CheckpointFile | None = None,
     ) -> None:
-        """``core`` the navigator; ``robot`` id; the ``scenario`` (places, task);
-        ``use_task`` starts the scenario's own task on the first scan."""
+        """``core`` the navigator; ``robot`` id; the ``scenario`` (places, task, map
+        bounds); ``use_task`` starts the scenario's own task on the first scan;
+        ``checkpoint``: the state file to resume from (if it exists) and keep up to date."""
         self.core = core
         self.robot = robot
         self.scenario = scenario
+        self.bounds = tuple(float(v) for v in scenario.world.bounds)
         self.pending_task = task_points(scenario) if use_task else None
         self.bad_goals = 0
+        self.last_id = 0  # the highest plan id seen or given to a goal
         self.k_cmd = keys.cmd_vel(robot)
         self.k_pose = keys.baseline_pose(robot)
         self.k_events = keys.nav_events(robot)
+        self._log = RateLimitedLog(log)
+        self.checkpoint = checkpoint
+        self.restored = False
+        self._saved_t = -math.inf
+        plan_map = core.planner
+        # The map a checkpoint must have been written under (a reused directory).
+        self.fingerprint = fingerprint(
+            list(self.bounds),
+            plan_map.resolution,
+            list(plan_map.origin),
+            plan_map.static.shape,
+            plan_map.static.tobytes(),
+        )
+        if checkpoint is not None:
+            self._restore()
 
+    # ------------------------------------------------------------------ helpers
+    def _outside(self, points: Sequence[Sequence[float]]) -> str:
+        """Why a plan cannot be taken (a point outside the map), or ""."""
+        xmin, ymin, xmax, ymax = self.bounds
+        for i, (x, y) in enumerate(points):
+            if not (xmin <= x <= xmax and ymin <= y <= ymax):
+                return (
+                    f"point {i} ({x:.3f}, {y:.3f}) is outside the map "
+                    f"[{xmin:g}, {ymin:g}, {xmax:g}, {ymax:g}]"
+                )
+        return ""
+
+    def _event(self, t: float, plan_id: int, kind: str, reason: str = "") -> tuple[str, Message]:
+        return (self.k_events, RadicEvent(t=t, plan_id=plan_id, kind=kind, reason=reason))
+
+    def _reject(self, t: float, plan_id: int, what: str, reason: str) -> Out:
+        self.bad_goals += 1
+        self._log.warn(f"rejected/{what}", f"{NAME}: {what} {plan_id} rejected: {reason}")
+        return [self._event(t, plan_id, "rejected", reason)]
+
+    def _end_current(self, t: float, kind: str, reason: str) -> Out:
+        """``kind`` (superseded or cancelled) for the plan being pursued, if any."""
+        if not self.core.active:
+            return []
+        log.info("%s: plan %d %s (%s)", NAME, self.core.plan_id, kind, reason)
+        return [self._event(t, self.core.plan_id, kind, reason)]
+
+    def _take(
+        self, t: float, points: Sequence[tuple[float, float]], plan_id: int, speed: float | None
+    ) -> Out:
+        """Pursue ``points`` as plan ``plan_id``; the current plan is superseded."""
+        out = self._end_current(t, "superseded", f"superseded by plan {plan_id}")
+        self.pending_task = None
+        self.last_id = max(self.last_id, plan_id)
+        self.core.set_plan(t, points, plan_id=plan_id, speed=speed)
+        log.info("%s: plan %d, %d point(s)", NAME, plan_id, len(points))
+        self._save(t)
+        return out
+
+    # ------------------------------------------------------------------ inputs
     def on_encoders(self, msg: Encoders) -> Out:
         """Odometry for the localizer."""
         self.core.on_encoders(msg.t, msg.left, msg.right)
@@ -227,52 +334,209 @@ class BaselineNode:
                 )
             )
             log.info("%s: %s %s", NAME, ev.kind.value, "" if ev.index is None else ev.index)
+        # Progress is written at once (before its events go out: a restart never reports
+        # a point twice); the pose alone at most every CHECKPOINT_PERIOD of sim time.
+        if out.events or msg.t - self._saved_t >= CHECKPOINT_PERIOD or msg.t < self._saved_t:
+            self._save(msg.t)
         return outs
 
     def on_plan(self, msg: Plan) -> Out:
-        """A plan's points become successive goals; an empty or zero-speed plan is rejected."""
-        reason = ""
-        if not msg.points:
-            reason = "plan has no points"
-        elif msg.speed is not None and msg.speed <= 0.0:
+        """A plan's points become successive goals (the current plan is superseded); an
+        empty plan cancels the current one and stops the robot; a plan with a point
+        outside the map is rejected and the current plan stays."""
+        self.last_id = max(self.last_id, msg.plan_id)
+        reason = self._outside(msg.points)
+        if not reason and msg.speed is not None and msg.speed <= 0.0:
             reason = f"plan speed {msg.speed} m/s is not positive"
         if reason:
-            self.bad_goals += 1
-            log.warning("%s: plan %d rejected: %s", NAME, msg.plan_id, reason)
-            return [
-                (
-                    self.k_events,
-                    RadicEvent(t=msg.t, plan_id=msg.plan_id, kind="rejected", reason=reason),
-                )
-            ]
+            return self._reject(msg.t, msg.plan_id, "plan", reason)
+        if msg.points:
+            return self._take(msg.t, msg.points, msg.plan_id, msg.speed)
+        out = self._end_current(msg.t, "cancelled", f"cancelled by plan {msg.plan_id}")
         self.pending_task = None
-        self.core.set_plan(msg.t, msg.points, plan_id=msg.plan_id, speed=msg.speed)
-        log.info("%s: plan %d, %d point(s)", NAME, msg.plan_id, len(msg.points))
-        return []
+        self.core.cancel(msg.t, msg.plan_id)
+        log.info("%s: plan %d (empty): stopped", NAME, msg.plan_id)
+        self._save(msg.t)
+        out.append((self.k_cmd, CmdVel(t=msg.t, v=0.0, w=0.0)))
+        return out
 
     def on_goal(self, msg: Goal) -> Out:
-        """One goal: a named place of the scenario, or x, y."""
-        if msg.place is not None:
+        """One goal: a named place of the scenario, x, y, or points to pass in order; it
+        gets the next plan id and replaces the current plan. An unknown place or a point
+        outside the map is rejected under that id; the current plan stays."""
+        plan_id = self.last_id + 1
+        self.last_id = plan_id
+        points: list[tuple[float, float]]
+        if msg.points is not None:
+            points = [(float(x), float(y)) for x, y in msg.points]
+            if not points:
+                return self._reject(msg.t, plan_id, "goal", "the goal has no points")
+        elif msg.place is not None:
             places = self.scenario.world.places
             if msg.place not in places:
-                self.bad_goals += 1
-                log.warning(
-                    "%s: goal: unknown place %r (known: %s); ignored",
-                    NAME,
-                    msg.place,
-                    ", ".join(sorted(places)) or "none",
+                known = ", ".join(sorted(places)) or "none"
+                return self._reject(
+                    msg.t, plan_id, "goal", f"unknown place {_label(msg.place)} (known: {known})"
                 )
-                return []
-            point = tuple(places[msg.place])
+            px, py = places[msg.place]
+            points = [(float(px), float(py))]
         else:
-            point = (float(msg.x), float(msg.y))
-        self.pending_task = None
-        self.core.set_plan(msg.t, [point], plan_id=self.core.plan_id + 1)
-        return []
+            points = [(float(msg.x), float(msg.y))]  # type: ignore[arg-type]
+        reason = self._outside(points)
+        if reason:
+            return self._reject(msg.t, plan_id, "goal", reason)
+        return self._take(msg.t, points, plan_id, msg.speed)
 
     def stop(self, t: float) -> Out:
         """The safe output: a stop at sim time t [s]."""
         return [(self.k_cmd, CmdVel(t=t, v=0.0, w=0.0))]
+
+    # ------------------------------------------------------------------ checkpoint
+    def checkpoint_state(self, t: float) -> dict[str, Any]:
+        """What a restarted baseline needs (plain JSON data): the pose estimate with the
+        encoder ticks it belongs to, and the plan with the index of its next goal."""
+        core, nav = self.core, self.core.navigator
+        plan = None
+        if nav.goals:
+            plan = {
+                "plan_id": core.plan_id,
+                "points": [list(p) for p in nav.goals],
+                "index": nav.index,
+                "speed": core.plan_speed,
+                "goal_since": nav.goal_since,
+            }
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "robot": self.robot,
+            "fingerprint": self.fingerprint,
+            "t": t,
+            "pose": list(core.pose),
+            "ticks": None if core.pose_ticks is None else list(core.pose_ticks),
+            "plan": plan,
+            "last_id": self.last_id,
+        }
+
+    def _save(self, t: float) -> None:
+        if self.checkpoint is None:
+            return
+        self._saved_t = t
+        try:
+            self.checkpoint.save(self.checkpoint_state(t))
+        except (OSError, ValueError) as exc:
+            self._log.warn("checkpoint", f"cannot write checkpoint {self.checkpoint.path}: {exc}")
+
+    def _restore(self) -> None:
+        assert self.checkpoint is not None
+        try:
+            data = self.checkpoint.load()
+            if data is None:
+                return
+            self._apply(data, str(self.checkpoint.path))
+        except CheckpointError as exc:
+            log.error("%s; ignoring it", exc)
+            return
+        self.restored = True
+        nav = self.core.navigator
+        log.info(
+            "%s: resumed from %s: pose (%.2f, %.2f, %.2f), plan %d at goal %d of %d",
+            NAME,
+            self.checkpoint.path,
+            *self.core.pose,
+            self.core.plan_id,
+            nav.index,
+            len(nav.goals),
+        )
+
+    def _apply(self, data: Mapping[str, Any], path: str) -> None:
+        """Resume from checkpoint ``data``; CheckpointError naming ``path`` and the field
+        (nothing is changed then)."""
+
+        def bad(name: str, why: str) -> CheckpointError:
+            return CheckpointError(f"checkpoint {path}: field {name!r}: {why}")
+
+        def shown(v: Any) -> str:
+            text = repr(v)
+            return text if len(text) <= LABEL_CHARS else text[:LABEL_CHARS] + "..."
+
+        def number(name: str, v: Any) -> float:
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise bad(name, f"expected a finite number, got {shown(v)}")
+            return float(v)
+
+        def integer(name: str, v: Any, low: int | None = 0) -> int:
+            if isinstance(v, bool) or not isinstance(v, int) or (low is not None and v < low):
+                raise bad(
+                    name,
+                    f"expected an integer{'' if low is None else f' >= {low}'}, got {shown(v)}",
+                )
+            return v
+
+        def pair(name: str, v: Any) -> list[Any]:
+            if not isinstance(v, list) or len(v) != 2:
+                raise bad(name, f"expected a pair, got {shown(v)}")
+            return v
+
+        if data.get("format") != CHECKPOINT_FORMAT:
+            raise bad("format", f"expected {CHECKPOINT_FORMAT!r}, got {shown(data.get('format'))}")
+        if data.get("robot") != self.robot:
+            raise bad(
+                "robot", f"the file is for robot {shown(data.get('robot'))}, not {self.robot!r}"
+            )
+        if data.get("fingerprint") != self.fingerprint:
+            raise bad(
+                "fingerprint",
+                f"written under another map ({shown(data.get('fingerprint'))}, this one is "
+                f"{self.fingerprint!r})",
+            )
+        t = number("t", data.get("t"))
+        raw_pose = data.get("pose")
+        if not isinstance(raw_pose, list) or len(raw_pose) != 3:
+            raise bad("pose", f"expected [x, y, theta], got {shown(raw_pose)}")
+        pose = tuple(number(f"pose[{i}]", v) for i, v in enumerate(raw_pose))
+        if self._outside([pose[:2]]):
+            raise bad("pose", f"({pose[0]:.3f}, {pose[1]:.3f}) is outside the map")
+        raw_ticks = data.get("ticks")
+        ticks = None
+        if raw_ticks is not None:
+            left, right = pair("ticks", raw_ticks)
+            ticks = (integer("ticks[0]", left, None), integer("ticks[1]", right, None))
+        last_id = integer("last_id", data.get("last_id"), None)
+        plan = data.get("plan")
+        resume: dict[str, Any] | None = None
+        if plan is not None:
+            if not isinstance(plan, dict):
+                raise bad("plan", f"expected an object or null, got {shown(plan)}")
+            plan_id = integer("plan.plan_id", plan.get("plan_id"), None)
+            raw = plan.get("points")
+            if not isinstance(raw, list) or not raw:
+                raise bad("plan.points", "expected a non-empty list of [x, y]")
+            points = []
+            for i, p in enumerate(raw):
+                x, y = pair(f"plan.points[{i}]", p)
+                points.append((number(f"plan.points[{i}]", x), number(f"plan.points[{i}]", y)))
+            reason = self._outside(points)
+            if reason:
+                raise bad("plan.points", reason)
+            index = integer("plan.index", plan.get("index"))
+            if index > len(points):
+                raise bad("plan.index", f"{index} is beyond the plan's {len(points)} points")
+            speed = plan.get("speed")
+            if speed is not None and number("plan.speed", speed) <= 0:
+                raise bad("plan.speed", f"must be > 0 [m/s] or null, got {shown(speed)}")
+            since = plan.get("goal_since")
+            resume = {
+                "points": points,
+                "plan_id": plan_id,
+                "index": index,
+                "speed": speed,
+                "goal_since": None if since is None else number("plan.goal_since", since),
+            }
+        self.core.resume_pose(pose, ticks)
+        if resume is not None:
+            self.core.resume_plan(t, resume.pop("points"), **resume)
+            self.pending_task = None  # the task was started before the restart
+        self.last_id = max(last_id, self.core.plan_id)
+        self._saved_t = t
 
 
 def node_spec(node: BaselineNode) -> NodeSpec:
@@ -338,18 +602,24 @@ def spec_from_args(args: argparse.Namespace) -> NodeSpec:
     a bad flag or field."""
     prepared = getattr(args, "prepared", None)
     scenario, core = prepared if prepared is not None else prepare(args)
-    return node_spec(
-        BaselineNode(core=core, robot=args.robot, scenario=scenario, use_task=args.task)
-    )
+    return node_spec(node_from_args(args, scenario, core))
 
 
 async def main(bus: Bus, args: argparse.Namespace) -> None:
     """Run the baseline on ``bus`` until cancelled: one cycle per laser scan."""
     prepared = getattr(args, "prepared", None)
     scenario, core = prepared if prepared is not None else prepare(args)
-    await run_spec(
-        bus,
-        node_spec(BaselineNode(core=core, robot=args.robot, scenario=scenario, use_task=args.task)),
+    await run_spec(bus, node_spec(node_from_args(args, scenario, core)))
+
+
+def node_from_args(args: argparse.Namespace, scenario: Any, core: BaselineCore) -> BaselineNode:
+    """The node for the command line; it resumes from ``$RADIC_CHECKPOINT_DIR`` when set."""
+    return BaselineNode(
+        core=core,
+        robot=args.robot,
+        scenario=scenario,
+        use_task=args.task,
+        checkpoint=checkpoint_file(COMPONENT, args.robot),
     )
 
 

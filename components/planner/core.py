@@ -58,6 +58,7 @@ __all__ = [
     "StartBlocked",
     "Unreachable",
     "UnknownPlace",
+    "goal_label",
     "thin_cells",
 ]
 
@@ -208,6 +209,23 @@ def thin_cells(
     return kept
 
 
+LABEL_CHARS = 60
+"""Longest part of a place name quoted in an error (a hostile goal may name 100 kB)."""
+
+
+def goal_label(goal: GoalSpec | object) -> str:
+    """A goal for messages and logs: a place name quoted and cut at ``LABEL_CHARS``
+    characters, or (x, y) [m] to the millimetre."""
+    if isinstance(goal, str):
+        if len(goal) <= LABEL_CHARS:
+            return repr(goal)
+        return f"{goal[:LABEL_CHARS]!r}... ({len(goal)} characters)"
+    try:
+        return f"({float(goal[0]):.3f}, {float(goal[1]):.3f})"  # type: ignore[index]
+    except (TypeError, ValueError, IndexError):
+        return goal_label(repr(goal))
+
+
 def _round(p: tuple[float, float]) -> Point:
     return (round(p[0], 6), round(p[1], 6))
 
@@ -249,7 +267,9 @@ class GridPlanner:
         if isinstance(goal, str):
             if goal not in self.places:
                 known = ", ".join(sorted(self.places)) or "none"
-                raise UnknownPlace(f"unknown place {goal!r} (known places: {known})")
+                if len(known) > 4 * LABEL_CHARS:
+                    known = known[: 4 * LABEL_CHARS] + ", ..."
+                raise UnknownPlace(f"unknown place {goal_label(goal)} (known places: {known})")
             return self.places[goal]
         x, y = float(goal[0]), float(goal[1])
         if not (math.isfinite(x) and math.isfinite(y)):
@@ -263,7 +283,7 @@ class GridPlanner:
     def check_goal(self, goal: GoalSpec) -> Point:
         """Resolve a goal and check it can be stood on; raises a PlanError subclass."""
         x, y = self.resolve(goal)
-        label = goal if isinstance(goal, str) else f"({x:.3f}, {y:.3f})"
+        label = goal_label(goal)
         if not self._inside(x, y):
             raise GoalOutsideMap(f"goal {label} is outside the map {self.map_bounds}")
         cell = self._clamped_cell(x, y)
@@ -325,7 +345,7 @@ class GridPlanner:
             )
         g_cell = self._clamped_cell(gx, gy)
         result = astar(self.grid.occupied, snapped, g_cell)
-        label = goal if isinstance(goal, str) else f"({gx:.3f}, {gy:.3f})"
+        label = goal_label(goal)
         if not result.found:
             raise Unreachable(f"no path from ({sx:.3f}, {sy:.3f}) to {label} on the map")
         cells = list(result.cells)

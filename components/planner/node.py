@@ -4,31 +4,57 @@
 obstacles and bounds, inflated by the robot radius plus ``--clearance``) and named places,
 and then, for every goal on ``robot/<id>/goal`` (FIFO, one at a time):
 
-1. asks for the robot's position with the pose query (``robot/<id>/pose``, served by RADIC:
-   §4.4 "informing ThoughtTreasure of the updated robot position on request"); with no
-   answer within ``--pose-timeout`` seconds it uses the scenario's start pose and says so;
-2. plans with 8-connected A* (:mod:`components.planner.core`);
-3. publishes the ``Plan`` on ``robot/<id>/plan`` and a ``PlannerEvent`` on
-   ``robot/<id>/planner/events``: ``planned`` with the plan id, or ``failed`` with the
-   reason (``unknown_place``, ``outside_map``, ``in_obstacle``, ``start_blocked``,
-   ``unreachable``: the codes of :class:`components.planner.core.PlanError`). Nothing crashes
-   on a bad goal.
+1. a goal with ``points`` (a task of fixed points to pass in order) is checked against
+   the map and sent as the plan as it is: the paper's geometric trajectories (§5.1-5.2);
+2. a goal with a ``place`` or ``x``, ``y``: it asks for the robot's position with the pose
+   query (``robot/<id>/pose``, served by RADIC: §4.4 "informing ThoughtTreasure of the
+   updated robot position on request"); with no answer within ``--pose-timeout`` seconds
+   it uses the scenario's start pose and says so; then it plans with 8-connected A*
+   (:mod:`components.planner.core`);
+3. it publishes the ``Plan`` on ``robot/<id>/plan`` (with the goal's ``speed``, else the
+   configured one) and a ``PlannerEvent`` on ``robot/<id>/planner/events``: ``planned``
+   with the plan id, or ``failed`` with the reason (``unknown_place``, ``outside_map``,
+   ``in_obstacle``, ``start_blocked``, ``unreachable``: the codes of
+   :class:`components.planner.core.PlanError`). A failed goal leaves the current plan and
+   goal as they were; nothing crashes on a bad goal, and a hostile one (a 100 kB place
+   name) is quoted cut to 60 characters.
 
-With ``--replan-on skipped,done`` it also listens to ``robot/<id>/radic/events`` and plans
-again from the current pose to the same goal when a point of its current plan is skipped,
-or when the plan is done but the robot is still farther than ``--replan-tolerance`` from
-the goal (at most ``--max-replans`` times per goal).
+It follows its plans on ``robot/<id>/radic/events``: ``reached`` points (a points task
+resumes after the last one reached) and the terminal kinds (done, superseded, cancelled,
+rejected). With ``--replan-on skipped,done`` it plans again when a point of its current
+plan is skipped, or when the plan is done but the goal is not met: the robot farther than
+``--replan-tolerance`` from a place or (x, y) goal (planned again from the current pose),
+or points of a points task not reached (those are sent again); at most
+``--max-replans`` times per goal.
+
+**A navigator that comes back without the plan.** RADIC publishes ``robot/<id>/radic/status``
+periodically. When a plan of ours has had no terminal event and the status shows the
+navigator holding no plan (another plan id, nothing remaining, no active goal: a RADIC
+restarted without a checkpoint) for ``--resend-after`` seconds of sim time, the planner
+sends the task again under a new plan id: planned again from the current pose, or the
+points not yet reached. Once per restart: it re-arms only when the status shows that plan.
+No status (no RADIC) means no resend; a RADIC that resumed our plan shows its id, so none;
+nor after the status showed another plan running (ours was replaced, or waits behind it).
+
+**A planner that comes back.** With ``RADIC_CHECKPOINT_DIR`` set (the launcher sets it for
+every child), the planner keeps ``planner-<robot>.ckpt`` there (atomic JSON, see
+:mod:`components.planner.checkpoint`): its task, the last plan id it issued, whether that
+plan ended, the points reached. A restarted planner restores them, so it knows its goal
+(the launcher publishes it once), issues only larger plan ids, and sends nothing while the
+navigator executes its plan: only the resend above, if the navigator shows no plan. A
+file that cannot be used is reported (file and field) and ignored.
 
 Fixed-points mode (``--fixed`` for the scenario's task points, or ``--points
 "x1,y1;x2,y2"``) sends the given points as the plan instead: once RADIC is alive (or after
-``--fixed-wait`` seconds), and again on every goal or replan event (the paper's geometric
-trajectories, §5.1-5.2).
+``--fixed-wait`` seconds), and again (all of them) on every place or x, y goal or replan
+event. A points goal is served as above in either mode.
 
 ``python -m components.planner goto kitchen`` / ``goto 2.0 1.5`` publishes one goal, waits
 for the planner's event and prints it (exit status 0 planned, 1 failed or no answer).
 
-:class:`PlannerNode` is the logic as ``on_goal`` / ``on_event`` returning ``[(key,
-message)]``, so tests drive it without a bus; :func:`main` wires it to one.
+:class:`PlannerNode` is the logic as ``on_goal`` / ``on_event`` / ``on_status`` returning
+``[(key, message)]``, so tests drive it without a bus (its only I/O is the checkpoint file
+it is given); :func:`main` wires it to one.
 """
 
 from __future__ import annotations
@@ -38,14 +64,27 @@ import asyncio
 import logging
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from components.planner.core import GridPlanner, PlanError, PlannerConfig, PlannerConfigError
+from components.planner.checkpoint import (
+    CheckpointError,
+    CheckpointFile,
+    checkpoint_file,
+    fingerprint,
+)
+from components.planner.core import (
+    GoalSpec,
+    GridPlanner,
+    PlanError,
+    PlannerConfig,
+    PlannerConfigError,
+    goal_label,
+)
 from protocol import keys
-from protocol.bus import Bus, Fifo, Latest
-from protocol.messages import Clock, Goal, Plan, PlannerEvent, Pose, RadicEvent
+from protocol.bus import Bus, Fifo, Latest, RateLimitedLog
+from protocol.messages import Clock, Goal, Plan, PlannerEvent, Pose, RadicEvent, RadicStatus
 from protocol.node import Input, NodeSpec, Out, Output, add_bus_args, run_node, run_spec, serve
 
 log = logging.getLogger("components.planner")
@@ -55,6 +94,18 @@ COMPONENT = "planner"
 
 REPLAN_KINDS = ("skipped", "done")
 
+TERMINAL_KINDS = frozenset(("done", "superseded", "cancelled", "rejected"))
+"""RADIC event kinds that end a plan (exactly one per plan)."""
+
+REACHED_KINDS = frozenset(("reached", "moved"))
+"""RADIC event kinds saying a plan point was reached (``moved``: a goal moved clear of an
+obstacle, then reached)."""
+
+CHECKPOINT_FORMAT = "radic-planner-checkpoint/1"
+
+REASON_CHARS = 400
+"""Longest reason the planner publishes (its own texts; a guard, not a format)."""
+
 Point = tuple[float, float]
 
 
@@ -62,16 +113,29 @@ Point = tuple[float, float]
 class NodeConfig:
     """Process settings: ``replan_on`` RADIC event kinds; ``max_replans`` per goal;
     ``replan_tolerance`` [m] within which a done plan counts as arrived; ``speed`` [m/s]
-    written into plans (None: none)."""
+    written into plans unless the goal gives one (None: none); ``resend_after`` [s of sim
+    time] a navigator status showing no plan must last before the task is sent again
+    (0: never)."""
 
     replan_on: frozenset[str] = frozenset()
     max_replans: int = 3
     replan_tolerance: float = 0.3
     speed: float | None = None
+    resend_after: float = 1.0
+
+
+def _cap(text: str, limit: int = REASON_CHARS) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 class PlannerNode:
-    """The planner process's logic, free of I/O: each ``on_*`` returns what to publish."""
+    """The planner process's logic: each ``on_*`` returns what to publish.
+
+    State of the current *task* (a place or (x, y) ``goal``, or ``task_points``): the id
+    of its latest plan (``current``), whether that plan ended (``ended``: a terminal event,
+    or a status showing it finished), and for a points task the first point not yet
+    reached (``next_point``). ``plan_id`` is the last plan id issued (ids only grow).
+    """
 
     def __init__(
         self,
@@ -81,10 +145,12 @@ class PlannerNode:
         start_pose: Sequence[float],
         config: NodeConfig | None = None,
         fixed_points: Sequence[Point] | None = None,
+        checkpoint: CheckpointFile | None = None,
     ) -> None:
         """``robot`` id; the grid ``planner``; the scenario's ``start_pose`` (x [m], y [m],
         theta [rad], map frame) used when no pose answers; ``fixed_points`` for
-        fixed-points mode (validated against the map)."""
+        fixed-points mode (validated against the map); ``checkpoint``: the state file to
+        restore from (if it exists) and keep up to date, or None."""
         self.robot = robot
         self.errors = 0  # goals or events whose handling raised (logged, then skipped)
         self.planner = planner
@@ -94,9 +160,34 @@ class PlannerNode:
         self.k_plan = keys.plan(robot)
         self.k_events = keys.planner_events(robot)
         self.plan_id = 0
-        self.goal: str | Point | None = None  # the goal of the current plan
+        self.goal: GoalSpec | None = None  # the place or (x, y) of the current task
+        self.task_points: tuple[Point, ...] | None = None  # or the points of a points task
+        self.task_fixed = False  # the points task is fixed-points mode's own
+        self.task_speed: float | None = self.cfg.speed
+        self.current: int | None = None  # the task's latest plan id
+        self.ended = False  # whether ``current`` has ended
+        self.offset = 0  # task index of the current plan's first point (points task)
+        self.next_point = 0  # the first task point not reached yet (points task)
         self.replans = 0
+        self.resends = 0
         self.failures = 0
+        self._log = RateLimitedLog(log)
+        self._no_plan_since: float | None = None
+        self._resend_armed = True
+        self._task_json: dict[str, Any] | None = None
+        self.checkpoint = checkpoint
+        self._saved: dict[str, Any] | None = None
+        self.restored = False
+        # The map and planning parameters a checkpoint must have been written under.
+        self.fingerprint = fingerprint(
+            list(planner.map_bounds),
+            planner.places,
+            planner.config.to_dict(),
+            planner.grid.occupied.shape,
+            planner.grid.occupied.tobytes(),
+        )
+        if checkpoint is not None:
+            self._restore()
 
     # -- helpers
     def position(self, pose: Pose | None) -> tuple[Point, str]:
@@ -118,89 +209,406 @@ class PlannerNode:
         self.plan_id += 1
         return self.plan_id
 
-    def _fixed_out(self, t: float) -> Out:
-        assert self.fixed is not None
+    def _speed(self, goal_speed: float | None) -> float | None:
+        return goal_speed if goal_speed is not None else self.cfg.speed
+
+    def _new_task(
+        self,
+        *,
+        goal: GoalSpec | None = None,
+        points: tuple[Point, ...] | None = None,
+        fixed: bool = False,
+        speed: float | None = None,
+    ) -> None:
+        self.goal, self.task_points, self.task_fixed = goal, points, fixed
+        self.task_speed = speed
+        self.current, self.ended = None, False
+        self.offset = self.next_point = self.replans = 0
+        if points is not None:
+            self._task_json = {"points": [list(p) for p in points], "fixed": fixed}
+        elif isinstance(goal, str):
+            self._task_json = {"place": goal}
+        elif goal is not None:
+            self._task_json = {"x": goal[0], "y": goal[1]}
+        else:
+            self._task_json = None
+
+    def _issued(self, pid: int, *, offset: int = 0, resend: bool = False) -> None:
+        """Plan ``pid`` is the task's latest. A resend does not re-arm the resend: that
+        waits for a status showing the plan (once per navigator restart)."""
+        self.current, self.ended, self.offset = pid, False, offset
+        self._no_plan_since = None
+        if not resend:
+            self._resend_armed = True
+
+    def _failed(self, t: float, label: str, exc: PlanError) -> Out:
+        self.failures += 1
+        self._log.warn(f"failed/{exc.reason}", f"goal {label}: {exc}")
+        reason = _cap(f"{exc.reason}: {exc}")
+        return [(self.k_events, PlannerEvent(t=t, kind="failed", plan_id=None, reason=reason))]
+
+    def _points_out(self, t: float, start: int, why: str, *, resend: bool = False) -> Out:
+        """The current points task's points from ``start`` on, as a new plan."""
+        assert self.task_points is not None
+        points = self.task_points[start:]
         pid = self._next_id()
-        log.info("plan %d: %d fixed points", pid, len(self.fixed))
+        self._issued(pid, offset=start, resend=resend)
+        if self.task_fixed and start == 0 and not resend:
+            detail = f"{len(points)} fixed points"
+        else:
+            detail = f"{why}: {len(points)} points" + (
+                f" (from point {start} of {len(self.task_points)})" if start else ""
+            )
+        log.info("plan %d: %s", pid, detail)
         return [
-            (self.k_plan, Plan(t=t, plan_id=pid, points=self.fixed, speed=self.cfg.speed)),
-            (
-                self.k_events,
-                PlannerEvent(
-                    t=t, kind="planned", plan_id=pid, reason=f"{len(self.fixed)} fixed points"
-                ),
-            ),
+            (self.k_plan, Plan(t=t, plan_id=pid, points=points, speed=self.task_speed)),
+            (self.k_events, PlannerEvent(t=t, kind="planned", plan_id=pid, reason=detail)),
         ]
 
-    def _plan_out(self, t: float, goal: str | Point, pose: Pose | None, why: str) -> Out:
+    def _fixed_out(self, t: float) -> Out:
+        """Fixed-points mode: its points, as a new task and plan."""
+        assert self.fixed is not None
+        self._new_task(points=self.fixed, fixed=True, speed=self.cfg.speed)
+        out = self._points_out(t, 0, "fixed points")
+        self._save()
+        return out
+
+    def _plan_out(
+        self,
+        t: float,
+        goal: GoalSpec,
+        pose: Pose | None,
+        why: str,
+        speed: float | None,
+        *,
+        new: bool,
+        resend: bool = False,
+    ) -> Out:
+        """Plan to ``goal`` from the pose; with ``new``, it becomes the task (on success
+        only: a goal that fails leaves the current task and plan alone)."""
         start, source = self.position(pose)
-        label = goal if isinstance(goal, str) else f"({goal[0]:.2f}, {goal[1]:.2f})"
+        label = goal_label(goal)
         try:
             res = self.planner.plan(start, goal)
         except PlanError as exc:
-            self.failures += 1
-            log.warning("goal %s from (%.2f, %.2f): %s", label, *start, exc)
-            return [
-                (
-                    self.k_events,
-                    PlannerEvent(t=t, kind="failed", plan_id=None, reason=f"{exc.reason}: {exc}"),
-                )
-            ]
+            return self._failed(t, f"{label} from ({start[0]:.2f}, {start[1]:.2f})", exc)
+        if new:
+            self._new_task(goal=goal, speed=speed)
         pid = self._next_id()
-        self.goal = goal
+        self._issued(pid, resend=resend)
+        shown = goal if isinstance(goal, str) else f"({goal[0]:.2f}, {goal[1]:.2f})"
         detail = (
-            f"{why} {label}: {len(res.points)} points ({len(res.cells)} cells), "
+            f"{why} {shown}: {len(res.points)} points ({len(res.cells)} cells), "
             f"{res.cost:.2f} m from ({start[0]:.2f}, {start[1]:.2f}) [{source}]"
         )
         if res.start_snapped:
             detail += ", start moved out of the inflated map"
         log.info("plan %d: %s", pid, detail)
         return [
-            (self.k_plan, Plan(t=t, plan_id=pid, points=res.points, speed=self.cfg.speed)),
+            (self.k_plan, Plan(t=t, plan_id=pid, points=res.points, speed=self.task_speed)),
             (self.k_events, PlannerEvent(t=t, kind="planned", plan_id=pid, reason=detail)),
         ]
 
     # -- inputs
     def on_goal(self, goal: Goal, pose: Pose | None) -> Out:
-        """A goal (place or x, y) and the pose reply (None if none came) -> plan + event."""
+        """A goal (points, place or x, y) and the pose reply (None if none came) -> plan +
+        event, or a ``failed`` event (the current plan stays)."""
         t = max(goal.t, pose.t) if pose is not None else goal.t
-        self.replans = 0
+        out = self._goal_out(t, goal, pose)
+        self._save()
+        return out
+
+    def _goal_out(self, t: float, goal: Goal, pose: Pose | None) -> Out:
+        if goal.points is not None:
+            try:
+                points = self.planner.fixed_plan(goal.points)
+            except PlanError as exc:
+                return self._failed(t, f"of {len(goal.points)} points", exc)
+            self._new_task(points=points, speed=self._speed(goal.speed))
+            return self._points_out(t, 0, "points goal")
+        target: GoalSpec = goal.place if goal.place is not None else (goal.x, goal.y)  # type: ignore[assignment]
         if self.fixed is not None:
             log.info(
-                "fixed-points mode: goal %s ignored, sending the fixed plan",
-                goal.place or (goal.x, goal.y),
+                "fixed-points mode: goal %s ignored, sending the fixed plan", goal_label(target)
             )
             return self._fixed_out(t)
-        target: str | Point = goal.place if goal.place is not None else (goal.x, goal.y)
-        return self._plan_out(t, target, pose, "goal")
+        return self._plan_out(t, target, pose, "goal", self._speed(goal.speed), new=True)
 
     def wants_replan(self, event: RadicEvent) -> bool:
         """Whether a RADIC event on the current plan calls for a replan (before the pose)."""
         return (
             event.kind in self.cfg.replan_on
-            and event.plan_id == self.plan_id
-            and (self.goal is not None or self.fixed is not None)
+            and self.current is not None
+            and event.plan_id == self.current
+            and (self.goal is not None or self.task_points is not None)
             and self.replans < self.cfg.max_replans
         )
 
+    def replan_needs_pose(self) -> bool:
+        """Whether a replan or resend plans from the robot's pose (a place or x, y goal)."""
+        return self.task_points is None
+
+    def _note(self, event: RadicEvent) -> None:
+        """Follow the current plan's progress: points reached, its end."""
+        if self.current is None or event.plan_id != self.current:
+            return
+        if event.kind in REACHED_KINDS and event.index is not None and self.task_points:
+            reached = min(len(self.task_points), max(0, self.offset + event.index + 1))
+            self.next_point = max(self.next_point, reached)
+        elif event.kind in TERMINAL_KINDS and not self.ended:
+            self.ended = True
+            if event.kind != "done":
+                log.info("plan %d %s: %s", event.plan_id, event.kind, _cap(event.reason, 120))
+
     def on_event(self, event: RadicEvent, pose: Pose | None) -> Out:
         """A RADIC event (and the pose reply) -> a new plan if configured and needed."""
-        if not self.wants_replan(event):
-            return []
+        replan = self.wants_replan(event)
+        self._note(event)
+        out = self._replan(event, pose) if replan else []
+        self._save()
+        return out
+
+    def _replan(self, event: RadicEvent, pose: Pose | None) -> Out:
         t = max(event.t, pose.t) if pose is not None else event.t
-        if self.fixed is not None:
+        why = f"replan {self.replans + 1} ({event.kind})"
+        if self.task_points is not None:
+            if self.task_fixed:  # fixed-points mode sends all its points again
+                self.replans += 1
+                return self._points_out(t, 0, why)
+            if self.next_point >= len(self.task_points):
+                log.info("plan %d %s: every point reached; no replan", event.plan_id, event.kind)
+                return []
             self.replans += 1
-            return self._fixed_out(t)
+            return self._points_out(t, self.next_point, why)
         assert self.goal is not None
         if event.kind == "done":
             (x, y), _ = self.position(pose)
             gx, gy = self.planner.resolve(self.goal)
             if math.hypot(gx - x, gy - y) <= self.cfg.replan_tolerance:
                 log.info("plan %d done at the goal; no replan", event.plan_id)
-                self.goal = None
+                self.goal = self._task_json = None
                 return []
         self.replans += 1
-        return self._plan_out(t, self.goal, pose, f"replan {self.replans} ({event.kind}) to")
+        return self._plan_out(t, self.goal, pose, f"{why} to", self.task_speed, new=False)
+
+    def check_status(self, status: RadicStatus) -> bool:
+        """Follow the navigator's status; True when the task must be sent again now (see
+        the module docstring: a plan of ours unended, the navigator showing none for
+        ``resend_after`` s of sim time, once per navigator restart)."""
+        ended = self.ended
+        due = self._check_status(status)
+        if self.ended != ended:
+            self._save()
+        return due
+
+    def _check_status(self, st: RadicStatus) -> bool:
+        if self.current is None or self.ended or self.cfg.resend_after <= 0:
+            self._no_plan_since = None
+            return False
+        idle = st.remaining == 0 and st.active is None
+        if st.plan_id == self.current:
+            self._no_plan_since = None
+            if idle:  # it finished our plan while we did not hear the end (we were down)
+                log.info("plan %d: the navigator's status shows it finished", self.current)
+                self.ended = True
+            else:
+                self._resend_armed = True
+            return False
+        if not idle:
+            # Busy with another plan: ours was replaced (an event we may have missed while
+            # down) or waits behind it. Its end is no reason to send ours again: only a
+            # status showing our plan re-arms the resend.
+            self._no_plan_since = None
+            self._resend_armed = False
+            return False
+        if not self._resend_armed:
+            return False
+        if self._no_plan_since is None or st.t < self._no_plan_since:
+            self._no_plan_since = st.t
+            return False
+        if st.t - self._no_plan_since < self.cfg.resend_after:
+            return False
+        log.warning(
+            "the navigator shows no plan (status plan %d, nothing remaining) for %.1f s "
+            "while plan %d has not ended: sending the task again",
+            st.plan_id,
+            st.t - self._no_plan_since,
+            self.current,
+        )
+        self._resend_armed = False
+        self._no_plan_since = None
+        return True
+
+    def resend(self, t: float, pose: Pose | None) -> Out:
+        """Send the task again under a new plan id: the points not reached yet, or a plan
+        from the pose to the goal."""
+        t = max(t, pose.t) if pose is not None else t
+        out = self._resend_out(t, pose)
+        self._save()
+        return out
+
+    def _resend_out(self, t: float, pose: Pose | None) -> Out:
+        why = "resend (the navigator had no plan)"
+        if self.task_points is not None:
+            if self.next_point >= len(self.task_points):
+                self.ended = True
+                return []
+            self.resends += 1
+            return self._points_out(t, self.next_point, why, resend=True)
+        if self.goal is None:
+            return []
+        self.resends += 1
+        return self._plan_out(
+            t, self.goal, pose, f"{why} to", self.task_speed, new=False, resend=True
+        )
+
+    def on_status(self, status: RadicStatus, pose: Pose | None = None) -> Out:
+        """A RADIC status (and, for a place or x, y goal, the pose reply) -> the task again
+        if the navigator came back without it, else nothing."""
+        return self.resend(status.t, pose) if self.check_status(status) else []
+
+    def needs_initial_plan(self) -> bool:
+        """Fixed-points mode sends its plan at start, unless a restored state already has one."""
+        return self.fixed is not None and self.current is None
+
+    # -- checkpoint
+    def checkpoint_state(self) -> dict[str, Any]:
+        """The state a restarted planner needs, as plain JSON data."""
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "robot": self.robot,
+            "fingerprint": self.fingerprint,
+            "plan_id": self.plan_id,
+            "task": self._task_json,
+            "speed": self.task_speed,
+            "current": self.current,
+            "ended": self.ended,
+            "offset": self.offset,
+            "next_point": self.next_point,
+            "replans": self.replans,
+        }
+
+    def _save(self) -> None:
+        if self.checkpoint is None:
+            return
+        state = self.checkpoint_state()
+        if state == self._saved:
+            return
+        try:
+            self.checkpoint.save(state)
+        except (OSError, ValueError) as exc:
+            self._log.warn("checkpoint", f"cannot write checkpoint {self.checkpoint.path}: {exc}")
+            return
+        self._saved = state
+
+    def _restore(self) -> None:
+        assert self.checkpoint is not None
+        path = self.checkpoint.path
+        try:
+            data = self.checkpoint.load()
+            if data is None:
+                return
+            self._apply(data, str(path))
+        except CheckpointError as exc:
+            log.error("%s; ignoring it", exc)
+            return
+        self.restored = True
+        self._saved = self.checkpoint_state()
+        log.info(
+            "restored from %s: last plan id %d, task %s, plan %s %s",
+            path,
+            self.plan_id,
+            "none" if self._task_json is None else next(iter(self._task_json)),
+            self.current,
+            "ended" if self.ended else "not ended",
+        )
+
+    def _apply(self, data: Mapping[str, Any], path: str) -> None:
+        """Restore from checkpoint ``data``; CheckpointError naming ``path`` and the field
+        (nothing is changed then)."""
+
+        def bad(name: str, why: str) -> CheckpointError:
+            return CheckpointError(f"checkpoint {path}: field {name!r}: {why}")
+
+        def integer(name: str, low: int = 0) -> int:
+            v = data.get(name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise bad(name, f"expected an integer >= {low}, got {_cap(repr(v), 60)}")
+            return v
+
+        def number(where: str, v: Any) -> float:
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise bad(where, f"expected a finite number, got {_cap(repr(v), 60)}")
+            return float(v)
+
+        if data.get("format") != CHECKPOINT_FORMAT:
+            raise bad(
+                "format",
+                f"expected {CHECKPOINT_FORMAT!r}, got {_cap(repr(data.get('format')), 60)}",
+            )
+        if data.get("robot") != self.robot:
+            raise bad(
+                "robot",
+                f"the file is for robot {_cap(repr(data.get('robot')), 60)}, not {self.robot!r}",
+            )
+        if data.get("fingerprint") != self.fingerprint:
+            raise bad(
+                "fingerprint",
+                f"written under another map or planner configuration "
+                f"({_cap(repr(data.get('fingerprint')), 40)}, this one is {self.fingerprint!r})",
+            )
+        plan_id = integer("plan_id")
+        task = data.get("task")
+        goal: GoalSpec | None = None
+        points: tuple[Point, ...] | None = None
+        fixed = False
+        if task is not None:
+            if not isinstance(task, dict):
+                raise bad("task", f"expected an object or null, got {type(task).__name__}")
+            if "place" in task:
+                place = task["place"]
+                if not isinstance(place, str) or place not in self.planner.places:
+                    raise bad("task.place", f"{goal_label(str(place))} is not a place of this map")
+                goal = place
+            elif "x" in task or "y" in task:
+                goal = (number("task.x", task.get("x")), number("task.y", task.get("y")))
+            elif "points" in task:
+                raw = task["points"]
+                if not isinstance(raw, list):
+                    raise bad("task.points", "expected a list of [x, y]")
+                for i, p in enumerate(raw):
+                    if not isinstance(p, list) or len(p) != 2:
+                        raise bad(f"task.points[{i}]", "expected [x, y]")
+                    number(f"task.points[{i}]", p[0])
+                    number(f"task.points[{i}]", p[1])
+                try:
+                    points = self.planner.fixed_plan(raw)
+                except PlanError as exc:
+                    raise bad("task.points", str(exc)) from None
+                fixed = task.get("fixed", False)
+                if not isinstance(fixed, bool):
+                    raise bad("task.fixed", f"expected true/false, got {_cap(repr(fixed), 60)}")
+            else:
+                raise bad("task", "expected one of place, x and y, points")
+        speed = data.get("speed")
+        if speed is not None and number("speed", speed) <= 0:
+            raise bad("speed", f"must be > 0 [m/s] or null, got {speed!r}")
+        current = data.get("current")
+        if current is not None:
+            current = integer("current", 1)
+            if current > plan_id:
+                raise bad("current", f"plan {current} is newer than the last issued, {plan_id}")
+        ended = data.get("ended")
+        if not isinstance(ended, bool):
+            raise bad("ended", f"expected true/false, got {_cap(repr(ended), 60)}")
+        n = len(points) if points is not None else 0
+        offset, next_point = integer("offset"), integer("next_point")
+        if offset > n or next_point > n:
+            raise bad("offset" if offset > n else "next_point", f"beyond the task's {n} points")
+        replans = integer("replans")
+        self._new_task(goal=goal, points=points, fixed=fixed, speed=speed)
+        self.plan_id, self.current, self.ended = plan_id, current, ended
+        self.offset, self.next_point, self.replans = offset, next_point, replans
 
 
 # --- command line -------------------------------------------------------------------------
@@ -337,6 +745,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="replans per goal at most (default: %(default)s)",
     )
     g.add_argument(
+        "--resend-after",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="send the task again when RADIC's status shows no plan for this long while "
+        "ours has not ended (a restarted RADIC) [s of sim time]; 0 = never "
+        "(default: %(default)s)",
+    )
+    g.add_argument(
         "--replan-tolerance",
         type=float,
         default=0.3,
@@ -392,7 +809,7 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
     if args.speed is not None and not (math.isfinite(args.speed) and args.speed >= 0):
         raise ValueError(f"--speed must be >= 0 m/s (0 = no limit), got {args.speed}")
     speed = sc.task.speed if args.speed is None else (args.speed if args.speed > 0 else None)
-    for flag in ("pose_timeout", "max_replans", "replan_tolerance", "fixed_wait"):
+    for flag in ("pose_timeout", "max_replans", "replan_tolerance", "fixed_wait", "resend_after"):
         value = getattr(args, flag, 0)
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(
@@ -420,18 +837,20 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
             max_replans=args.max_replans,
             replan_tolerance=args.replan_tolerance,
             speed=speed,
+            resend_after=args.resend_after,
         ),
         "fixed_points": fixed,
+        "checkpoint": checkpoint_file(COMPONENT, args.robot),
     }
 
 
 def node_spec(
     node: PlannerNode, *, pose_timeout: float = 1.0, fixed_wait: float = 10.0
 ) -> NodeSpec:
-    """The planner as data: goals (and RADIC's events, to replan) in, plans and its events
-    out. Its handlers await the pose query, so they run on the loop, one at a time.
-    ``pose_timeout`` [s] bounds the pose query; in fixed-points mode the plan goes out once
-    RADIC is alive, or after ``fixed_wait`` [s]."""
+    """The planner as data: goals, RADIC's events (progress, replans) and status (resends)
+    in; plans and its events out. Its handlers await the pose query, so they run on the
+    loop, one at a time. ``pose_timeout`` [s] bounds the pose query; in fixed-points mode
+    the plan goes out once RADIC is alive, or after ``fixed_wait`` [s]."""
     robot = node.robot
 
     async def ask_pose(bus: Bus) -> Pose | None:
@@ -442,18 +861,23 @@ def node_spec(
             return None
 
     async def on_goal(goal: Goal, bus: Bus) -> Out:
-        return node.on_goal(goal, await ask_pose(bus))
+        # A points goal plans nothing: no pose needed.
+        return node.on_goal(goal, None if goal.points is not None else await ask_pose(bus))
 
     async def on_event(event: RadicEvent, bus: Bus) -> Out:
-        if not node.wants_replan(event):
+        need = node.wants_replan(event) and node.replan_needs_pose()
+        return node.on_event(event, await ask_pose(bus) if need else None)
+
+    async def on_status(status: RadicStatus, bus: Bus) -> Out:
+        if not node.check_status(status):
             return []
-        return node.on_event(event, await ask_pose(bus))
+        return node.resend(status.t, await ask_pose(bus) if node.replan_needs_pose() else None)
 
     async def start(bus: Bus) -> Out:
         grid = node.planner.grid
         log.info(
             "ready: robot %s, map %dx%d cells of %.2f m (inflated %.2f m, %.0f%% blocked), "
-            "places: %s%s",
+            "places: %s%s%s",
             robot,
             grid.nx,
             grid.ny,
@@ -462,8 +886,9 @@ def node_spec(
             100 * grid.occupied_fraction(),
             ", ".join(sorted(node.planner.places)) or "none",
             ", fixed-points mode" if node.fixed is not None else "",
+            f", checkpoint {node.checkpoint.path}" if node.checkpoint is not None else "",
         )
-        if node.fixed is None:
+        if not node.needs_initial_plan():
             return []
         try:
             await bus.wait_alive([("radic", robot)], timeout=fixed_wait)
@@ -471,9 +896,11 @@ def node_spec(
             log.info("RADIC not alive after %.1f s; sending the fixed plan anyway", fixed_wait)
         return node._fixed_out(await _sim_time(bus))
 
-    inputs: list[Input[Any]] = [Input(keys.goal(robot), Goal, on_goal, Fifo(), on_loop=True)]
-    if node.cfg.replan_on:
-        inputs.append(Input(keys.radic_events(robot), RadicEvent, on_event, Fifo(), on_loop=True))
+    inputs: list[Input[Any]] = [
+        Input(keys.goal(robot), Goal, on_goal, Fifo(), on_loop=True),
+        Input(keys.radic_events(robot), RadicEvent, on_event, Fifo(), on_loop=True),
+        Input(keys.radic_status(robot), RadicStatus, on_status, Latest(), on_loop=True),
+    ]
     return NodeSpec(
         name=COMPONENT,
         robot=robot,
@@ -481,7 +908,12 @@ def node_spec(
         outputs=[Output(node.k_plan, Plan), Output(node.k_events, PlannerEvent)],
         queries=[keys.pose(robot)],
         start=start,
-        stop=lambda: log.info("stopping: %d plans, %d failed goals", node.plan_id, node.failures),
+        stop=lambda: log.info(
+            "stopping: %d plans, %d failed goals, %d resends",
+            node.plan_id,
+            node.failures,
+            node.resends,
+        ),
     )
 
 

@@ -179,9 +179,13 @@ def run_quick(args: list[str]) -> subprocess.CompletedProcess[str]:
     [
         ("[[component]]\nname = 'x'\n", "field 'component[0].command'"),
         ("[[component]\nname=", "not valid TOML"),
-        ("title = 'no components'\n", "field 'component'"),
+        ("name = 'no components'\n", "field 'component'"),
         ("[[component]]\nname = 'a/b'\ncommand = 'true'\n", "field 'component[0].name'"),
         ("[[component]]\nname = 'x'\ncommand = 'true'\ncolour = 1\n", "component[0].colour"),
+        ("title = 'x'\n[[component]]\nname = 'x'\ncommand = 'true'\n", "field 'title'"),
+        ("[task]\npoints = 'fax'\n[[component]]\nname = 'x'\ncommand = 'true'\n", "task.points"),
+        ("[referee]\njudge = 'me'\n[[component]]\nname = 'x'\ncommand = 'true'\n", "judge"),
+        ("[referee]\nevents = 'a/*'\n[[component]]\nname = 'x'\ncommand = 'true'\n", "events"),
     ],
 )
 def test_malformed_launch_file_starts_nothing(tmp_path: Path, content: str, needle: str) -> None:
@@ -219,18 +223,21 @@ def test_list_prints_the_resolved_plan(tmp_path: Path) -> None:
 
 
 def test_modes_resolve_to_the_design_components() -> None:
-    import run_all
+    from launcher import description as run_all
 
-    names = {m: [c.name for c in run_all.mode_components(m)] for m in run_all.MODES}
+    def mode_components(mode: str) -> tuple[run_all.Component, ...]:
+        return run_all.load_mode(mode).components
+
+    names = {m: [c.name for c in mode_components(m)] for m in run_all.builtin_modes()}
     assert names == {
         "hybrid": ["sim", "reactive", "planner", "radic"],
         "radic-only": ["sim", "reactive", "radic"],
         "reactive": ["sim", "reactive"],
         "baseline": ["sim", "baseline"],
     }
-    hybrid = {c.name: c for c in run_all.mode_components("hybrid")}
+    hybrid = {c.name: c for c in mode_components("hybrid")}
     assert hybrid["reactive"].remaps == {"cmd_vel": "reactive/cmd_vel"}
-    reactive = {c.name: c for c in run_all.mode_components("reactive")}
+    reactive = {c.name: c for c in mode_components("reactive")}
     assert reactive["reactive"].remaps == {}
     ctx = run_all.Context(
         python="py",
@@ -313,10 +320,10 @@ def test_record_file_is_written(tmp_path: Path) -> None:
 
 
 def test_every_key_a_mode_reads_has_a_writer_and_the_base_has_one_driver() -> None:
-    import run_all
+    from launcher import description as run_all
 
-    for mode in run_all.MODES:
-        comps = run_all.mode_components(mode)
+    for mode in run_all.builtin_modes():
+        comps = run_all.load_mode(mode).components
         reads: dict[str, list[str]] = {}
         writers: dict[str, list[str]] = {leaf: ["launcher"] for leaf in run_all.LAUNCHER_WRITES}
         for comp in comps:
@@ -346,20 +353,19 @@ def test_each_components_spec_reads_and_writes_what_its_launch_description_says(
     import importlib
     import sys
 
-    import run_all
-    from sim.scenario import load_scenario
+    from launcher import description as run_all
 
-    scenario = run_all.DEFAULT_SCENARIO[mode]
+    launch = run_all.load_mode(mode)
+    assert launch.default_scenario is not None
     ctx = run_all.Context(
         python=sys.executable,
         connect="tcp/127.0.0.1:1",
         robot="r1",
-        scenario=scenario,
+        scenario=launch.default_scenario,
         sets=(),
         rtf=1.0,
-        fixed=bool(load_scenario(scenario).task.points),
     )
-    for comp in run_all.mode_components(mode):
+    for comp in launch.components:
         argv = run_all.resolve_command(comp, ctx)
         assert argv[1] == "-m", argv
         module = importlib.import_module(f"{argv[2]}.node")

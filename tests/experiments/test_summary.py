@@ -1,4 +1,4 @@
-"""run_all.py's --json summary takes its numbers from experiments.metrics (constructed inputs)."""
+"""The launcher referee's --json summary takes its numbers from experiments.metrics."""
 
 from __future__ import annotations
 
@@ -11,12 +11,14 @@ import pytest
 
 import run_all
 from experiments import metrics
+from launcher.referee import Progress
+from launcher.run import Launcher
 from protocol.messages import RadicEvent, Truth
 from tests.conftest import ROOT
 
 
-def _progress() -> run_all.Progress:
-    p = run_all.Progress(points=((1.0, 0.0), (1.0, 1.0)), plan_id=7)
+def _progress() -> Progress:
+    p = Progress(points=((1.0, 0.0), (1.0, 1.0)), plan_id=7)
     for t, x, y in [(0.0, 0.0, 0.0), (0.1, 0.0, 0.0), (0.2, 0.001, 0.0)]:
         p.on_truth(Truth(t=t, x=x, y=y, theta=0.0))  # at rest: under the motion threshold
     p.on_truth(Truth(t=0.3, x=0.5, y=0.1, theta=0.0))  # first motion
@@ -56,7 +58,7 @@ def test_summary_uses_the_tested_metrics() -> None:
 
 
 def test_summary_without_motion_or_done() -> None:
-    p = run_all.Progress(points=((1.0, 0.0),))
+    p = Progress(points=((1.0, 0.0),))
     for t in (0.0, 0.1):
         p.on_truth(Truth(t=t, x=0.0, y=0.0, theta=0.0))
     p.t_sim = 0.1
@@ -66,14 +68,14 @@ def test_summary_without_motion_or_done() -> None:
 
 
 def test_cpu_percent_of_each_component() -> None:
-    child = SimpleNamespace(cpu_last=1.5, cpu_base=0.5, comp=SimpleNamespace(name="radic"))
+    child = SimpleNamespace(cpu_used=lambda: 1.0, comp=SimpleNamespace(name="radic"))
     launcher = SimpleNamespace(
         t_ready_sim=2.0, progress=SimpleNamespace(t_sim=12.0), children=[child]
     )
-    out = run_all.Launcher._cpu_percent(launcher)  # type: ignore[arg-type]
+    out = Launcher._cpu_percent(launcher)  # type: ignore[arg-type]
     assert out == {"radic": pytest.approx(metrics.cpu_percent(1.0, 10.0))} == {"radic": 10.0}
     launcher.t_ready_sim = None  # never got ready: no sim time to divide by
-    assert run_all.Launcher._cpu_percent(launcher) == {"radic": 0.0}  # type: ignore[arg-type]
+    assert Launcher._cpu_percent(launcher) == {"radic": 0.0}  # type: ignore[arg-type]
 
 
 def test_run_all_imports_the_metrics_without_matplotlib() -> None:
@@ -85,18 +87,16 @@ def test_run_all_imports_the_metrics_without_matplotlib() -> None:
 
 
 def test_the_referee_uses_each_navigators_own_tolerance() -> None:
-    import run_all
-
     eps = {}
     for mode in ("radic-only", "baseline"):
         opts, scenario = run_all.resolve(
             run_all.parse_args(["--mode", mode, "--scenario", "square"])
         )
-        eps[mode] = run_all.Launcher(opts=opts, scenario=scenario).progress.epsilon
+        eps[mode] = Launcher(opts=opts, scenario=scenario).progress.epsilon
     assert eps == {"radic-only": 0.15, "baseline": 0.4}
 
 
-def _moved(p: run_all.Progress, dx: float) -> run_all.Progress:
+def _moved(p: Progress, dx: float) -> Progress:
     for i, x in enumerate([0.0, dx / 2, dx]):
         p.on_truth(Truth(t=0.1 * i, x=x, y=0.0, theta=0.0))
     p.t_sim = 0.3
@@ -105,18 +105,18 @@ def _moved(p: run_all.Progress, dx: float) -> run_all.Progress:
 
 def test_ok_needs_something_done_and_motion() -> None:
     # a goal task whose navigator never reported anything: nothing counted, not ok
-    goal = _moved(run_all.Progress(has_goal=True), 1.0).summary("baseline", {}, None)
+    goal = _moved(Progress(has_goal=True), 1.0).summary("baseline", {}, None)
     assert goal["total"] == 0 and goal["ok"] is False
     # points all reached but the robot never moved (reports from a confused navigator)
-    still = _moved(run_all.Progress(points=((1.0, 0.0),), plan_id=1), 0.0)
+    still = _moved(Progress(points=((1.0, 0.0),), plan_id=1), 0.0)
     still.on_event(RadicEvent(t=0.2, plan_id=1, kind="reached", index=0))
     still.on_event(RadicEvent(t=0.2, plan_id=1, kind="done"))
     assert still.summary("radic-only", {}, None)["ok"] is False
-    # wandering (reactive mode, no task) only has to move and stay clear
-    assert _moved(run_all.Progress(), 1.0).summary("reactive", {}, None)["ok"] is True
-    assert _moved(run_all.Progress(), 0.0).summary("reactive", {}, None)["ok"] is False
-    # the same run judged in a navigation mode, with nothing to navigate: not ok
-    assert _moved(run_all.Progress(), 1.0).summary("radic-only", {}, None)["ok"] is False
+    # wandering (a launch whose referee allows it, no task) only has to move and stay clear
+    assert _moved(Progress(wander=True), 1.0).summary("reactive", {}, None)["ok"] is True
+    assert _moved(Progress(wander=True), 0.0).summary("reactive", {}, None)["ok"] is False
+    # the same run judged by a navigation launch, with nothing to navigate: not ok
+    assert _moved(Progress(), 1.0).summary("reactive", {}, None)["ok"] is False
 
 
 def test_only_a_rejection_of_our_own_plan_fails_the_run() -> None:
@@ -134,15 +134,15 @@ def test_only_a_rejection_of_our_own_plan_fails_the_run() -> None:
 
 
 def test_a_rejection_before_the_planners_announcement_still_counts() -> None:
-    p = run_all.Progress(points=((1.0, 0.0),))
+    p = Progress(points=((1.0, 0.0),))
     p.on_event(RadicEvent(t=1.0, plan_id=3, kind="rejected", reason="frame 'odom'"))
     assert p.rejected == []
     p.own(3)  # the planner's "planned" event for plan 3 arrives after RADIC's answer
-    assert p.rejected == ["frame 'odom'"] and p.foreign_rejected == []
+    assert p.rejected == ["frame 'odom'"] and not p.foreign_rejected
 
 
 def test_superseded_plan_of_ours_is_not_a_failure_and_progress_follows_the_newest() -> None:
-    p = _moved(run_all.Progress(points=((1.0, 0.0),)), 1.0)
+    p = _moved(Progress(points=((1.0, 0.0),)), 1.0)
     p.own(1)
     p.on_event(RadicEvent(t=0.2, plan_id=1, kind="reached", index=0))
     p.own(2)  # the planner replans
@@ -157,9 +157,41 @@ def test_superseded_plan_of_ours_is_not_a_failure_and_progress_follows_the_newes
 
 
 def test_cancelled_followed_plan_is_named_when_the_run_is_not_done() -> None:
-    p = _moved(run_all.Progress(points=((1.0, 0.0),)), 1.0)
+    p = _moved(Progress(points=((1.0, 0.0),)), 1.0)
     p.own(1)
     p.on_event(RadicEvent(t=0.3, plan_id=1, kind="cancelled", reason="cancelled by plan 9"))
     s = p.summary("radic-only", {}, None)
     assert s["ok"] is False and s["failed"] == "plan 1 cancelled: cancelled by plan 9"
     assert p.rejected == []  # a cancel does not stop the run by itself
+
+
+def test_a_planner_failure_fails_the_run_only_before_our_plan_is_under_way() -> None:
+    from protocol.messages import PlannerEvent
+
+    early = Progress(has_goal=True)
+    early.on_planner(PlannerEvent(t=1.0, kind="failed", reason="no path to 'kitchen'"))
+    assert early.rejected == ["planner: no path to 'kitchen'"]
+    late = Progress(has_goal=True)
+    late.on_planner(PlannerEvent(t=1.0, kind="planned", plan_id=1))
+    late.on_planner(PlannerEvent(t=2.0, kind="failed", reason="unknown place 'xxxx...'"))
+    assert late.rejected == [] and late.planner_failures == ["unknown place 'xxxx...'"]
+    assert late.ours == {1} and late.plan_id == 1
+
+
+def test_a_strangers_plan_is_not_followed_unless_the_navigator_executes_it() -> None:
+    from protocol.messages import Plan, RadicStatus
+
+    p = Progress()
+    p.on_plan(Plan(t=0.0, plan_id=1, points=((1.0, 0.0), (2.0, 0.0))))
+    p.own(1)
+    assert p.plan_id == 1 and p.points == ((1.0, 0.0), (2.0, 0.0))
+    for pid in range(1000, 1200):  # a flood of plans 10 km away, all refused by RADIC
+        p.on_plan(Plan(t=0.1, plan_id=pid, points=((1e4, 1e4),)))
+        p.on_event(RadicEvent(t=0.1, plan_id=pid, kind="rejected", reason="outside the world"))
+    assert p.plan_id == 1 and p.points == ((1.0, 0.0), (2.0, 0.0)) and not p.rejected
+    assert len(p.seen) <= 64 and len(p.foreign_rejected) <= 64
+    # a planner that announces nothing: followed once the navigator says it executes it
+    p.on_plan(Plan(t=0.2, plan_id=5, points=((3.0, 0.0),)))
+    assert p.plan_id == 1
+    p.on_status(RadicStatus(t=0.3, plan_id=5, active=0, remaining=1, reached=0, skipped=0))
+    assert p.plan_id == 5 and p.points == ((3.0, 0.0),)

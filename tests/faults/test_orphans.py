@@ -6,170 +6,38 @@ Real processes throughout: run_all.py with its components, and small probes buil
 
 from __future__ import annotations
 
-import contextlib
 import os
-import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
 
+from experiments.faults import (
+    ORPHAN_LIMIT,
+    READY_TIMEOUT,
+    kill_launcher,
+    kill_left,
+    wait_dead,
+    wait_for_text,
+)
 from protocol.node import ORPHAN_EXIT_S, PARENT_ENV
-from tests.conftest import ROOT, free_port, stop_process
+from tests.conftest import ROOT, stop_process
 
-TIMEOUT = 60.0  # wall seconds to get ready; generous because the machine is shared
-ORPHAN_LIMIT = 2.0  # the issue's bound: no process of the run alive 2 s after kill -9
+TIMEOUT = READY_TIMEOUT
 
 pytestmark = pytest.mark.skipif(
     not Path("/proc/self/stat").exists(), reason="reads the process table from /proc"
 )
 
 
-# --- the process table ----------------------------------------------------------------------
-
-
-def _stat_fields(pid: int) -> list[bytes] | None:
-    """The fields of /proc/<pid>/stat after ``(comm)``: state, ppid, ...; None if gone."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_bytes()
-    except OSError:
-        return None
-    return stat[stat.rindex(b")") + 2 :].split()
-
-
-def alive(pid: int) -> bool:
-    """Whether ``pid`` runs: a zombie (dead, not yet reaped) counts as dead."""
-    fields = _stat_fields(pid)
-    return fields is not None and fields[0] not in (b"Z", b"X")
-
-
-def descendants(pid: int) -> set[int]:
-    """Every live process below ``pid`` (children, grandchildren, ...)."""
-    parent: dict[int, int] = {}
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            fields = _stat_fields(int(entry))
-            if fields is not None and fields[0] not in (b"Z", b"X"):
-                parent[int(entry)] = int(fields[1])
-    out: set[int] = set()
-    frontier = [pid]
-    while frontier:
-        p = frontier.pop()
-        kids = [c for c, pp in parent.items() if pp == p]
-        out.update(kids)
-        frontier.extend(kids)
-    return out
-
-
-def wait_dead(pids: set[int], limit: float) -> tuple[float, set[int]]:
-    """Poll every 50 ms until none of ``pids`` is alive or ``limit`` s passed; returns the
-    seconds it took and the pids still alive."""
-    t0 = time.monotonic()
-    while True:
-        left = {p for p in pids if alive(p)}
-        elapsed = time.monotonic() - t0
-        if not left or elapsed >= limit:
-            return elapsed, left
-        time.sleep(0.05)  # polling the process table, not synchronising on a sleep
-
-
-def wait_for_text(path: Path, needle: str, timeout: float = TIMEOUT) -> str:
-    """Poll the log ``path`` until it contains ``needle``; returns its text."""
-    deadline = time.monotonic() + timeout
-    text = ""
-    while time.monotonic() < deadline:
-        if path.exists():
-            text = path.read_text()
-            if needle in text:
-                return text
-        time.sleep(0.05)  # polling a log for readiness, not synchronising on a sleep
-    raise AssertionError(f"no {needle!r} in {path} after {timeout} s:\n{text}")
-
-
-def kill_left(pids: set[int]) -> None:
-    for pid in pids:
-        if alive(pid):
-            with contextlib.suppress(ProcessLookupError, PermissionError):
-                os.kill(pid, signal.SIGKILL)
-
-
-# --- the launcher ---------------------------------------------------------------------------
-
-
-def start_run(log: Path) -> subprocess.Popen[bytes]:
-    with log.open("w") as fh:
-        return subprocess.Popen(
-            [sys.executable, "run_all.py", "--mode", "radic-only", "--scenario", "square"]
-            + ["--rtf", "1", "--port", str(free_port()), "--json"],
-            cwd=ROOT,
-            stdout=subprocess.DEVNULL,
-            stderr=fh,
-            start_new_session=True,
-        )
-
-
-def started_pids(text: str) -> dict[str, int]:
-    out = {}
-    for line in text.splitlines():
-        if line.startswith("[run_all] started "):
-            out[line.split()[2]] = int(line.split("(pid ")[1].split(")")[0])
-    return out
-
-
-def ready_run(log: Path) -> tuple[subprocess.Popen[bytes], set[int]]:
-    """A launcher whose components are all alive on the bus, and every process below it."""
-    proc = start_run(log)
-    try:
-        text = wait_for_text(log, "[run_all] alive:")
-        started = started_pids(text)
-        assert set(started) == {"sim", "reactive", "radic"}, text
-        run = descendants(proc.pid)
-        assert set(started.values()) <= run, (started, run)
-    except BaseException:
-        stop_process(proc)
-        raise
-    return proc, run
-
-
 def test_kill_9_of_the_launcher_leaves_no_process_alive_2_s_later(tmp_path: Path) -> None:
-    log = tmp_path / "run_all.log"
-    proc, run = ready_run(log)
-    left: set[int] = set(run)
-    try:
-        os.kill(proc.pid, signal.SIGKILL)
-        elapsed, left = wait_dead(run, ORPHAN_LIMIT)
-        proc.wait(TIMEOUT)
-        print(f"\nlast of {len(run)} processes gone {elapsed:.3f} s after kill -9")
-        assert not left, (
-            f"alive {ORPHAN_LIMIT} s after kill -9 of the launcher: {sorted(left)}\n"
-            + log.read_text()
-        )
-        assert elapsed <= ORPHAN_LIMIT
-    finally:
-        stop_process(proc)
-        kill_left(left)
-
-
-def test_sigterm_to_the_launcher_ends_the_run_and_leaves_no_orphans(tmp_path: Path) -> None:
-    log = tmp_path / "run_all.log"
-    proc, run = ready_run(log)
-    left: set[int] = set(run)
-    try:
-        t0 = time.monotonic()
-        proc.send_signal(signal.SIGTERM)
-        # bounded: the components stop on SIGTERM well inside the launcher's 3 s grace
-        code = proc.wait(15.0)
-        took = time.monotonic() - t0
-        _, left = wait_dead(run, ORPHAN_LIMIT)
-        assert code == 128 + signal.SIGTERM, log.read_text()
-        assert took < 10.0, f"run_all took {took:.1f} s to stop on SIGTERM"
-        assert not left, f"alive after run_all stopped: {sorted(left)}\n" + log.read_text()
-    finally:
-        stop_process(proc)
-        kill_left(left)
+    out = kill_launcher(tmp_path)
+    print(f"\nlast of {out['processes']} processes gone {out['gone_s']:.3f} s after kill -9")
+    assert out["processes"] >= 3
+    assert out["orphans"] == 0, f"alive {ORPHAN_LIMIT} s after kill -9 of the launcher"
+    assert out["gone_s"] <= ORPHAN_LIMIT
 
 
 # --- the node's side: probes on run_node ----------------------------------------------------

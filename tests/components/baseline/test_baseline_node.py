@@ -225,7 +225,7 @@ def test_bad_inputs_are_clear_errors_before_the_bus_opens():
         assert needle in proc.stderr and "zenoh" not in proc.stderr, (argv, proc.stderr)
 
 
-async def test_an_empty_plan_is_rejected_with_an_event_and_a_bad_message_is_not_fatal():
+async def test_an_empty_plan_cancels_the_plan_and_a_bad_message_is_not_fatal():
     import asyncio
 
     from components.baseline.node import BaselineNode, node_spec, prepare
@@ -245,9 +245,12 @@ async def test_an_empty_plan_is_rejected_with_an_event_and_a_bad_message_is_not_
     task = asyncio.ensure_future(runner.run())
     await watcher.wait_alive([("baseline", "r1")], timeout=5.0)
     try:
+        watcher.publish(keys.plan("r1"), Plan(t=0.5, plan_id=3, points=((1.0, 0.0),)))
         watcher.publish(keys.plan("r1"), Plan(t=1.0, plan_id=4, points=()))
         ev = events.get_nowait()
-        assert ev.kind == "rejected" and ev.plan_id == 4 and "no points" in ev.reason
+        assert ev.kind == "cancelled" and ev.plan_id == 3 and "by plan 4" in ev.reason
+        assert events.get_nowait() is None  # the empty plan itself gets no event
+        assert [(c.v, c.w) for c in iter(cmds.get_nowait, None)] == [(0.0, 0.0)]  # a stop
         watcher.publish_raw(keys.plan("r1"), b"\xc1 not msgpack")
         assert runner.stats()[keys.plan("r1")]["invalid"] == 1 and runner.errors == 0
 

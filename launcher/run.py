@@ -1,0 +1,434 @@
+"""One run: host the router, start the children, wait for their liveliness, issue the task
+over the wire, referee the run, stop everything, and return an honest exit code.
+
+What runs, how the task is handed over and what the referee watches all come from the
+launch description (:mod:`launcher.description`): nothing here knows a component by name.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import shutil
+import signal
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from experiments import metrics
+from launcher.description import Context, Launch, LaunchError, check_runnable, resolve_command
+from launcher.referee import Progress
+from launcher.supervise import Child, Supervisor, say
+from protocol import keys
+from protocol.bus import Fifo, Latest, Subscription, ZenohBus
+from protocol.messages import (
+    Clock,
+    Goal,
+    Message,
+    Plan,
+    PlannerEvent,
+    Pose,
+    RadicEvent,
+    RadicStatus,
+    Truth,
+)
+
+log = logging.getLogger("run_all")
+
+EXIT_MISSION_FAILED = 1
+EXIT_BAD_INPUT = 2
+EXIT_CHILD_DIED = 3
+"""Exit codes: 0 the mission succeeded (``ok``), 1 it failed (time limit, points skipped,
+contact, nothing done), 2 bad input, 3 a component died; 128 + n when stopped by signal n."""
+
+CHECKPOINT_ENV = "RADIC_CHECKPOINT_DIR"
+"""Every child's environment names a per-run directory for durable state, so a restarted
+component finds what its predecessor checkpointed."""
+
+
+@dataclass
+class Options:
+    """Resolved command-line options."""
+
+    launch: Launch
+    scenario_name: str | None
+    sets: tuple[str, ...]
+    rtf: float
+    port: int
+    connect: str | None
+    listen: list[str]
+    restart: set[str]
+    optional: set[str]
+    json: bool
+    robot: str
+    wait_timeout: float
+    grace: float
+    time_limit: float | None
+    record: Path | None = None
+    checkpoint_dir: Path | None = None
+    secure: bool = False
+
+
+def task_message(launch: Launch, scenario: Any, t: float) -> tuple[str, Message] | None:
+    """What the launcher publishes to hand over the scenario's task, as (key leaf,
+    message), or None: a goal task (place or x, y) or a points task, in the form the
+    launch description asks for (``goal`` or ``plan`` key). LaunchError if it cannot."""
+    if scenario is None:
+        return None
+    task = scenario.task
+    if task.goal is not None:
+        form = launch.task.goal
+        if form == "goal":
+            goal = task.goal
+            if isinstance(goal, str):
+                return keys.leaf(keys.goal), Goal(t=t, place=goal, speed=task.speed)
+            return keys.leaf(keys.goal), Goal(t=t, x=goal[0], y=goal[1], speed=task.speed)
+        if form == "plan":
+            point = goal_point(scenario)
+            return keys.leaf(keys.plan), Plan(t=t, plan_id=1, points=(point,), speed=task.speed)
+        return None
+    if task.points:
+        form = launch.task.points
+        if form == "goal":
+            return keys.leaf(keys.goal), Goal(t=t, points=tuple(task.points), speed=task.speed)
+        if form == "plan":
+            plan = Plan(t=t, plan_id=1, points=tuple(task.points), speed=task.speed)
+            return keys.leaf(keys.plan), plan
+    return None
+
+
+def goal_point(scenario: Any) -> tuple[float, float]:
+    """The map-frame point [m] of the scenario's goal (a place's coordinates, or x, y)."""
+    goal = scenario.task.goal
+    if isinstance(goal, str):
+        places = scenario.world.places
+        if goal not in places:
+            raise LaunchError(
+                f"scenario {scenario.path}: field 'task.goal': no place {goal!r} in "
+                f"world.places ({', '.join(sorted(places)) or 'none'})"
+            )
+        x, y = places[goal]
+        return (float(x), float(y))
+    return (float(goal[0]), float(goal[1]))
+
+
+class Launcher:
+    """Runs one launch: router, children, readiness, task, monitoring and shutdown."""
+
+    def __init__(self, *, opts: Options, scenario: Any) -> None:
+        """``opts`` from the command line; ``scenario`` the loaded scenario, or None."""
+        self.opts = opts
+        self.launch = opts.launch
+        self.scenario = scenario
+        endpoint = opts.connect or f"tcp/127.0.0.1:{opts.port}"
+        self.ctx = Context(
+            python=sys.executable,
+            connect=endpoint,
+            robot=opts.robot,
+            scenario=opts.scenario_name or "",
+            sets=opts.sets,
+            rtf=opts.rtf,
+            seed=scenario.seed if scenario is not None else 0,
+        )
+        self.children = [Child(c, resolve_command(c, self.ctx)) for c in self.launch.components]
+        self.supervisor = Supervisor(self.children, set(opts.restart), set(opts.optional))
+        self.progress = self._referee()
+        self.stop_reason: str | None = None
+        self.failed: str | None = None
+        self.router: Any = None
+        self.secure: Any = None
+        self.bus: ZenohBus | None = None
+        self.t_ready_sim: float | None = None
+        self.done_event = asyncio.Event()
+        self.run_dir: Path | None = None
+        # fail now, before anything starts, if the task cannot be handed over
+        task_message(self.launch, scenario, 0.0)
+
+    def _referee(self) -> Progress:
+        spec = self.launch.referee
+        prog = Progress(by_truth=spec.judge == "truth", wander=spec.wander)
+        if self.scenario is not None:
+            task = self.scenario.task
+            # each navigator is judged by its own notion of "reached" (the launch says it)
+            prog.epsilon = max(float(task.epsilon), spec.epsilon_m or 0.0)
+            prog.has_goal = task.goal is not None
+            # the task's points until a plan says otherwise; a goal is one point
+            if task.goal is not None:
+                prog.points = (goal_point(self.scenario),)
+            else:
+                prog.points = tuple(task.points or ())
+        return prog
+
+    def check(self) -> None:
+        """Fail before starting anything if a component cannot run."""
+        for child in self.children:
+            check_runnable(child.comp, child.argv)
+
+    def open_router(self) -> None:
+        """Host the zenoh router in this process, unless ``--connect`` names one; make the
+        run's directory (checkpoints, credentials) and give each child its environment."""
+        self.run_dir = Path(tempfile.mkdtemp(prefix="radic-run-"))
+        ckpt = self.opts.checkpoint_dir or self.run_dir / "checkpoints"
+        ckpt.mkdir(parents=True, exist_ok=True)
+        for child in self.children:
+            child.env = {CHECKPOINT_ENV: str(ckpt)}
+        if self.opts.secure:
+            from protocol.secure import SecureRun
+
+            comps = [c.comp for c in self.children]
+            cmd_vel = keys.leaf(keys.cmd_vel)
+            self.secure = SecureRun.create(
+                self.run_dir,
+                self.opts.robot,
+                [c.name for c in comps],
+                drivers=[c.name for c in comps if c.drives()],
+                # who executes cmd_vel: it receives puts on the exact key only
+                actuators=[c.name for c in comps if cmd_vel in c.keys_used()[0]],
+            )
+            for child in self.children:
+                child.env = {**child.env, **self.secure.env_for(child.comp.name)}
+        if self.opts.connect:
+            return
+        from protocol.router import open_router
+
+        listen = [self.ctx.connect, *self.opts.listen]
+        self.router = (
+            open_router(listen, secure=self.secure) if self.secure else open_router(listen)
+        )
+
+    def _open_bus(self) -> ZenohBus:
+        creds = self.secure.launcher_credentials() if self.secure is not None else None
+        return ZenohBus.open(
+            "launcher", self.opts.robot, connect=[self.ctx.connect], credentials=creds
+        )
+
+    async def run(self) -> int:
+        """Run until the task ends, a signal arrives or a child dies; returns the exit code."""
+        loop = asyncio.get_running_loop()
+        stop = asyncio.Event()
+
+        def on_signal(signum: int) -> None:
+            self.stop_reason = signal.Signals(signum).name
+            stop.set()
+
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(signum, on_signal, signum)
+        self.bus = self._open_bus()
+        subs = self._subscribe()
+        self.supervisor.start_all()
+        watchers = [
+            asyncio.create_task(self._watch_children(stop)),
+            asyncio.create_task(self._consume(subs)),
+        ]
+        try:
+            ready = asyncio.create_task(self._wait_ready())
+            stopper = asyncio.create_task(stop.wait())
+            await asyncio.wait({ready, stopper}, return_when=asyncio.FIRST_COMPLETED)
+            if not ready.done():
+                ready.cancel()
+            elif ready.exception() is not None:
+                self.failed = self.failed or str(ready.exception())
+                say(str(ready.exception()))
+                stop.set()
+            if not stop.is_set():
+                for child in self.children:
+                    child.reset_cpu()
+                self.t_ready_sim = self.progress.t_sim
+                self._issue_task()
+                await self._monitor(stop)
+            stopper.cancel()
+        finally:
+            for w in watchers:
+                w.cancel()
+            self.supervisor.stop_all(self.opts.grace)
+        return await self._finish()
+
+    async def _finish(self) -> int:
+        summary = self.progress.summary(self.launch.name, self._cpu_percent(), self.failed)
+        if self.opts.record is not None:
+            self._write_record(summary)
+        if self.bus is not None:
+            await self.bus.aclose()
+        if self.router is not None:
+            self.router.close()
+        if self.run_dir is not None:
+            shutil.rmtree(self.run_dir, ignore_errors=True)
+        if self.opts.json:
+            print(json.dumps(summary), flush=True)
+        else:
+            say(f"summary: {json.dumps(summary)}")
+        if self.failed:
+            return EXIT_CHILD_DIED
+        if self.stop_reason in ("SIGINT", "SIGTERM"):
+            return 128 + int(getattr(signal, self.stop_reason))
+        return 0 if summary["ok"] else EXIT_MISSION_FAILED
+
+    def _write_record(self, summary: dict[str, Any]) -> None:
+        data = {
+            "mode": self.launch.name,
+            "scenario": self.opts.scenario_name,
+            "sets": list(self.opts.sets),
+            "rtf": self.opts.rtf,
+            "t_ready": self.t_ready_sim,
+            "summary": summary,
+            **self.progress.record(),
+        }
+        path = self.opts.record
+        assert path is not None
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(path.suffix + ".tmp")
+            tmp.write_text(json.dumps(data))
+            tmp.replace(path)
+        except (OSError, ValueError) as exc:
+            say(f"cannot write --record {path}: {exc}")
+
+    def _subscribe(self) -> dict[str, Subscription[Any]]:
+        assert self.bus is not None
+        robot = self.opts.robot
+        spec = self.launch.referee
+        subs: dict[str, Subscription[Any]] = {
+            "clock": self.bus.subscribe(keys.clock(), Clock, Latest()),
+            "truth": self.bus.subscribe(keys.truth(robot), Truth, Fifo()),
+            "events": self.bus.subscribe(keys.robot_key(robot, spec.events), RadicEvent, Fifo()),
+            "plan": self.bus.subscribe(keys.plan(robot), Plan, Fifo()),
+            "planner": self.bus.subscribe(keys.planner_events(robot), PlannerEvent, Fifo()),
+        }
+        if spec.status:
+            key = keys.robot_key(robot, spec.status)
+            subs["status"] = self.bus.subscribe(key, RadicStatus, Latest())
+        if spec.estimate:
+            key = keys.robot_key(robot, spec.estimate)
+            subs["estimate"] = self.bus.subscribe(key, Pose, Fifo())
+        return subs
+
+    async def _consume(self, subs: dict[str, Subscription[Any]]) -> None:
+        prog = self.progress
+
+        async def pump(name: str) -> None:
+            async for msg in subs[name]:
+                if name == "clock":
+                    prog.t_sim = msg.t
+                elif name == "truth":
+                    prog.on_truth(msg)
+                elif name == "events":
+                    prog.on_event(msg)
+                    if prog.done:
+                        self.done_event.set()
+                elif name == "status":
+                    prog.on_status(msg)
+                elif name == "planner":
+                    prog.on_planner(msg)
+                    if prog.rejected:
+                        self.done_event.set()
+                elif name == "estimate":
+                    prog.estimates.append((msg.t, msg.x, msg.y, msg.theta))
+                elif name == "plan":
+                    prog.on_plan(msg)
+
+        await asyncio.gather(*(pump(n) for n in subs))
+
+    async def _wait_ready(self) -> None:
+        assert self.bus is not None
+        want = [(c.comp.name, self.opts.robot) for c in self.children if c.comp.alive]
+        await self.bus.wait_alive(want, timeout=self.opts.wait_timeout)
+        say(f"alive: {', '.join(c.comp.name for c in self.children)}")
+
+    def _issue_task(self) -> None:
+        """Hand the scenario's task to the system over the wire, as a user would."""
+        if self.bus is None:
+            return
+        out = task_message(self.launch, self.scenario, self.progress.t_sim)
+        if out is None:
+            return
+        leaf, msg = out
+        if isinstance(msg, Plan):
+            self.progress.own(msg.plan_id)
+            say(f"plan sent: {len(msg.points)} points at {msg.speed} m/s")
+        else:
+            assert isinstance(msg, Goal)
+            what = msg.place or (f"{len(msg.points)} points" if msg.points else (msg.x, msg.y))
+            say(f"goal sent: {what}")
+        self.bus.publish(keys.robot_key(self.opts.robot, leaf), msg)
+
+    def _time_limit(self) -> float | None:
+        if self.opts.time_limit is not None:
+            return self.opts.time_limit
+        if self.scenario is not None:
+            return float(self.scenario.task.time_limit)
+        return None
+
+    async def _monitor(self, stop: asyncio.Event) -> None:
+        limit = self._time_limit()
+        start = self.t_ready_sim or 0.0
+        wall0, sim0 = time.monotonic(), self.progress.t_sim
+        wake = {asyncio.ensure_future(stop.wait()), asyncio.ensure_future(self.done_event.wait())}
+        try:
+            while not stop.is_set():
+                # one status line per wall second, or at once when the task ends
+                await asyncio.wait(wake, timeout=1.0, return_when=asyncio.FIRST_COMPLETED)
+                if not self._tick(limit, start, wall0, sim0):
+                    break
+                wall0, sim0 = time.monotonic(), self.progress.t_sim
+        finally:
+            for w in wake:
+                w.cancel()
+
+    def _tick(self, limit: float | None, start: float, wall0: float, sim0: float) -> bool:
+        """Sample CPU and print the status line; False once the run should end."""
+        self.supervisor.sample_cpu()
+        for child in self.children:
+            self.progress.cpu.setdefault(child.comp.name, []).append(
+                (self.progress.t_sim, child.cpu_used())
+            )
+        wall1, sim1 = time.monotonic(), self.progress.t_sim
+        self._status_line((sim1 - sim0) / (wall1 - wall0) if wall1 > wall0 else 0.0)
+        if self.progress.done:
+            self.stop_reason = "done"
+            return False
+        if self.progress.rejected:
+            self.stop_reason = "task failed"
+            say(f"task failed: {self.progress.rejected[-1]}")
+            return False
+        if limit is not None and self.progress.t_sim - start >= limit:
+            self.stop_reason = "time limit"
+            say(f"sim-time limit of {limit:g} s reached")
+            return False
+        return True
+
+    def _status_line(self, rtf: float) -> None:
+        assert self.bus is not None
+        alive = sorted(c for c, r in self.bus.alive() if r == self.opts.robot)
+        prog = self.progress
+        task = ""
+        if prog.points:
+            task = f"  points {len(prog.reached)}/{len(prog.points)}"
+            if prog.skipped:
+                task += f" (skipped {len(prog.skipped)})"
+        say(
+            f"t={prog.t_sim:8.2f} s  rtf={rtf:5.1f}  alive: {' '.join(alive) or '-'}"
+            f"{task}  dist={prog.distance:.2f} m  contacts={prog.contacts}"
+        )
+
+    async def _watch_children(self, stop: asyncio.Event) -> None:
+        while not stop.is_set():
+            reason = self.supervisor.poll()
+            if reason is not None:
+                self.failed = reason
+                say(reason)
+                self.stop_reason = "child died"
+                stop.set()
+                return
+            await asyncio.sleep(0.1)
+
+    def _cpu_percent(self) -> dict[str, float]:
+        start = self.t_ready_sim
+        sim = self.progress.t_sim - start if start is not None else 0.0
+        return {
+            child.comp.name: metrics.cpu_percent(child.cpu_used(), sim) if sim > 0 else 0.0
+            for child in self.children
+        }
