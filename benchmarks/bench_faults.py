@@ -13,8 +13,8 @@ Each round runs, on real processes (``experiments.faults``):
 Prints per fault: faults injected, faults survived (the mission still ok, or the run
 stopped cleanly with no process left), points lost (task points not passed in truth),
 orphans, and the times that matter (a restarted component's wall seconds until the
-launcher saw it started again, and RADIC's sim seconds from its restart to its first
-motor command; the launcher's exit time on a signal). Prints numbers; asserts nothing.
+launcher started it again; the launcher's exit time on a signal). Prints numbers; asserts
+nothing.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 from experiments import faults  # noqa: E402
 
 KINDS = ("kill", "flood", "signal", "launcher")
-_RESUMED = re.compile(r"resumed .*?driving again after ([0-9.]+) s of sim time")
+_RESUMED = re.compile(r"resumed from checkpoint .*? taken at t=([0-9.]+) s")
 
 
 def one_round(i: int, kinds: set[str], tmp: Path) -> list[dict[str, Any]]:
@@ -55,7 +55,12 @@ def one_round(i: int, kinds: set[str], tmp: Path) -> list[dict[str, Any]]:
                     f"{k['component']}@{k['sim_time_s']:.0f}s back in {k['restart_s']:.2f}s"
                     for k in out["kills"]
                 )
-                + (f"; RADIC drove {min(resumed):.2f} s sim after resume" if resumed else "")
+                + "".join(
+                    f"; RADIC driving {k['resume_s']:.2f} s after kill -9"
+                    for k in out["kills"]
+                    if "resume_s" in k
+                )
+                + (f" (checkpoint of t={resumed[0]:.1f} s)" if resumed else "")
                 + ("" if out["reached_once_in_order"] else f"; ORDER {out['reached_indices']}"),
             }
         )
@@ -91,6 +96,8 @@ def _row(out: dict[str, Any]) -> dict[str, Any]:
         "injected": out["injected"],
         "survived": out["survived"],
         "points_lost": out.get("points_lost", 0),
+        "truth_missed": out.get("truth_missed", 0),
+        "truth_missed_2eps": out.get("truth_missed_2eps", 0),
         "orphans": out.get("orphans", 0),
     }
 
@@ -116,17 +123,24 @@ def main(argv: list[str] | None = None) -> int:
                 print(
                     f"round {i}: {row['fault']:<24} injected {row['injected']:>6} "
                     f"survived {row['survived']:>6} lost {row['points_lost']} "
+                    f"(truth missed {row['truth_missed']} at eps, "
+                    f"{row['truth_missed_2eps']} at 2 eps) "
                     f"orphans {row['orphans']}  {row['detail']}",
                     flush=True,
                 )
     print(f"\n{args.rounds} round(s) in {time.monotonic() - t0:.0f} s\n")
-    print("| fault | rounds | faults injected | faults survived | points lost | orphans |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| fault | rounds | faults injected | faults survived | points lost "
+        "| missed in truth (eps / 2 eps) | orphans |"
+    )
+    print("|---|---|---|---|---|---|---|")
     for fault in dict.fromkeys(r["fault"] for r in rows):
         mine = [r for r in rows if r["fault"] == fault]
         print(
             f"| {fault} | {len(mine)} | {sum(r['injected'] for r in mine)} | "
             f"{sum(r['survived'] for r in mine)} | {sum(r['points_lost'] for r in mine)} | "
+            f"{sum(r['truth_missed'] for r in mine)} / "
+            f"{sum(r['truth_missed_2eps'] for r in mine)} | "
             f"{sum(r['orphans'] for r in mine)} |"
         )
     exits = [

@@ -1,6 +1,7 @@
 """Reproduce the paper's Tables 2-4 and Figures 4-6 with real processes.
 
     python -m experiments table2|table3|table4|all [--seeds 3] [--out results]
+    python -m experiments clutter [--worlds 20] [--out DIR]   (see experiments/clutter.py)
 
 Every run is a ``run_all.py`` invocation (simulator, layers, RADIC or the CARMEN-style
 baseline as separate processes). Each invocation writes a folder ``<out>/<timestamp>/`` with
@@ -41,7 +42,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=__doc__.split("\n\n", 2)[2],
     )
-    p.add_argument("what", choices=[*TABLES, "all"], help="which table to reproduce")
+    p.add_argument(
+        "what",
+        choices=[*TABLES, "all"],
+        help="which table to reproduce ('clutter': the unknown-clutter benchmark, see "
+        "python -m experiments clutter --help)",
+    )
     p.add_argument("--seeds", type=int, default=3, help="runs per condition (default: 3)")
     p.add_argument("--first-seed", type=int, default=1, help="first seed (default: 1)")
     p.add_argument(
@@ -137,6 +143,11 @@ def write_outputs(folder: Path, records: list[dict[str, Any]], tables: set[str])
 
 def main(argv: list[str] | None = None) -> int:
     """Run the selected tables; returns 0 if every run produced a summary."""
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["clutter"]:
+        from experiments import clutter
+
+        return clutter.main(argv[1:], default_rtf=DEFAULT_RTF)
     args = parse_args(argv)
     conds = select(args)
     if not conds:

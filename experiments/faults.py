@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from experiments import metrics
+
 ROOT = Path(__file__).resolve().parent.parent
 READY_TIMEOUT = 60.0
 """Wall seconds for a run to get ready; generous because the machine is shared."""
@@ -241,6 +243,25 @@ def reached_in_order(record: dict[str, Any], plan_id: int | None) -> tuple[bool,
 # --- the faults -----------------------------------------------------------------------------
 
 
+def _lost(summary: dict[str, Any], record: dict[str, Any]) -> dict[str, int]:
+    """``points_lost``: the task's points the navigator did not reach (skipped or never
+    reported); ``truth_missed``: those the robot did not pass within the referee's epsilon
+    in ground truth, in order; ``truth_missed_2eps`` likewise within twice that. Dead
+    reckoning with office's odometry error already passes its points 0.09-0.199 m away
+    with epsilon 0.2 m in a clean run, so a fault that costs a centimetre shows at epsilon
+    but not at twice it, where a lost or skipped point (a metre or more away) still does."""
+    total = int(summary.get("total", 0))
+    points = [tuple(p) for p in record.get("plan", {}).get("points", [])]
+    xy = [(x, y) for _, x, y, _ in record.get("trajectory", [])]
+    eps = float(summary.get("truth_epsilon_m", 0.0))
+    passed = metrics.points_reached_in_order(xy, points, 2 * eps) if points else 0
+    return {
+        "points_lost": max(0, total - int(summary.get("reached", 0))),
+        "truth_missed": max(0, total - int(summary.get("truth_reached", total))),
+        "truth_missed_2eps": len(points) - passed,
+    }
+
+
 def kill_each_in_turn(
     workdir: Path,
     *,
@@ -269,6 +290,7 @@ def kill_each_in_turn(
             run.wait_sim_time(t_kill, timeout=READY_TIMEOUT + t_kill / rtf * 4)
             before = run.text().count(f"started {name} ")
             pid = run.pids(run.text())[name]
+            resumed_before = run.text().count("resumed from checkpoint")
             t0 = time.monotonic()
             os.kill(pid, signal.SIGKILL)
             # back: started again, and its liveliness seen by the launcher's status line
@@ -277,24 +299,31 @@ def kill_each_in_turn(
                 if time.monotonic() > deadline:
                     raise AssertionError(f"{name} was not restarted:\n{run.text()[-3000:]}")
                 time.sleep(POLL_S)
-            injected.append(
-                {
-                    "component": name,
-                    "sim_time_s": round(run.sim_time(), 2),
-                    "restart_s": round(time.monotonic() - t0, 3),
-                }
-            )
+            kill = {
+                "component": name,
+                "sim_time_s": round(run.sim_time(), 2),
+                "restart_s": round(time.monotonic() - t0, 3),
+            }
+            if name == "radic":
+                # RADIC logs its resume at the first message it handles, which it answers
+                # with a motor command: kill -9 to driving again, on the wall clock
+                resumed = resumed_before + 1
+                while run.text().count("resumed from checkpoint") < resumed:
+                    if time.monotonic() > deadline:
+                        raise AssertionError(f"RADIC did not resume:\n{run.text()[-3000:]}")
+                    time.sleep(POLL_S)
+                kill["resume_s"] = round(time.monotonic() - t0, 3)
+            injected.append(kill)
         code, summary = run.finish(timeout=600.0)
     finally:
         run.stop()
     data = json.loads(record.read_text()) if record.exists() else {}
     in_order, indices = reached_in_order(data, data.get("plan", {}).get("plan_id"))
-    total = int(summary.get("total", 0))
     return {
         "fault": "kill -9 each component",
         "injected": len(injected),
         "survived": len(injected) if code == 0 and summary.get("ok") else 0,
-        "points_lost": max(0, total - int(summary.get("truth_reached", 0))),
+        **_lost(summary, data),
         "reached_once_in_order": in_order,
         "reached_indices": indices,
         "kills": injected,
@@ -309,7 +338,10 @@ def flood(
 ) -> dict[str, Any]:
     """``count`` malformed and hostile payloads at ``rate`` per second on every key during
     hybrid office; returns what the flooder sent, the outcome and the log's size."""
-    run = Run(workdir / "run_all.log", (*HYBRID_OFFICE, "--rtf", f"{rtf:g}")).start()
+    record = workdir / "record.json"
+    run = Run(
+        workdir / "run_all.log", (*HYBRID_OFFICE, "--rtf", f"{rtf:g}", "--record", str(record))
+    ).start()
     try:
         procs = run.ready(HYBRID_NAMES)
         sent = subprocess.run(
@@ -329,12 +361,11 @@ def flood(
     finally:
         run.stop()
     text = run.text()
-    total = int(summary.get("total", 0))
     return {
         "fault": "flood of bad input",
         "injected": int(stats["sent"]),
         "survived": int(stats["sent"]) if code == 0 and summary.get("ok") else 0,
-        "points_lost": max(0, total - int(summary.get("truth_reached", 0))),
+        **_lost(summary, json.loads(record.read_text()) if record.exists() else {}),
         "flood": stats,
         "during_run": during,
         "died_during_flood": died,
@@ -396,4 +427,46 @@ def kill_launcher(workdir: Path, *, rtf: float = 1.0) -> dict[str, Any]:
         "processes": len(procs),
         "gone_s": round(elapsed, 3),
         "orphans": len(left),
+    }
+
+
+def spoof(
+    workdir: Path, *, count: int = 2000, rate: float = 500.0, rtf: float = 4.0
+) -> dict[str, Any]:
+    """Well-formed spoofed input that only ``--secure`` keeps out (``protocol.fuzz --spoof``:
+    stamps far in the past or future, encoders jumping 2**31 ticks) during a radic-only
+    square; returns whether every component stayed alive. The mission itself may suffer."""
+    run = Run(
+        workdir / "run_all.log",
+        ("--mode", "radic-only", "--scenario", "square", "--rtf", f"{rtf:g}"),
+    ).start()
+    try:
+        procs = run.ready({"sim", "reactive", "radic"})
+        sent = subprocess.run(
+            [sys.executable, "-m", "protocol.fuzz", "--connect", f"tcp/127.0.0.1:{run.port}"]
+            + ["--count", str(count), "--rate", f"{rate:g}", "--spoof"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=READY_TIMEOUT + count / 100,
+        )
+        if sent.returncode != 0:
+            raise AssertionError(f"the flooder failed: {sent.stderr[-2000:]}")
+        stats = json.loads(sent.stdout.strip().splitlines()[-1])
+        died = sorted(p for p in procs if not alive(p))
+        running = run.proc is not None and run.proc.poll() is None
+        if running:
+            os.kill(run.pid, signal.SIGINT)
+        code, summary = run.finish(timeout=60.0)
+    finally:
+        run.stop()
+    return {
+        "fault": "spoofed well-formed input",
+        "injected": int(stats["sent"]),
+        "survived": int(stats["sent"]) if not died else 0,
+        "died": died,
+        "ran_through": running,
+        "exit": code,
+        "summary": summary,
+        "log": run.text(),
     }

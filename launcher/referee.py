@@ -83,8 +83,27 @@ class Progress:
     wander: bool = False
     """With no task (no points, no goal), a run that moved without contact is ok."""
 
+    clock_refused: int = 0
+    """sim/clock messages refused as implausible (:meth:`on_clock`)."""
+    _clock_wall: float | None = None
+
     MOTION_THRESHOLD = 0.005
     """Displacement from the start [m] that counts as the first motion."""
+
+    def on_clock(self, t: float, wall: float, rtf: float) -> bool:
+        """Take the sim time ``t`` [s] of a ``sim/clock`` message received at wall time
+        ``wall`` [s] from a simulator asked for real-time factor ``rtf``; False (and
+        counted in ``clock_refused``) for a time no simulator could have reached: more
+        than 1 s back, or further ahead than four times ``rtf`` allows plus 1 s. A
+        spoofed clock then cannot end the run at its time limit."""
+        if self._clock_wall is not None:
+            ahead = t - self.t_sim
+            if ahead < -1.0 or ahead > 4.0 * rtf * (wall - self._clock_wall) + 1.0:
+                self.clock_refused += 1
+                return False
+        self.t_sim = t
+        self._clock_wall = wall
+        return True
 
     def on_truth(self, msg: Truth) -> None:
         """Record the ground truth; mark the first motion (where distance starts)."""

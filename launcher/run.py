@@ -24,7 +24,8 @@ from launcher.description import Context, Launch, LaunchError, check_runnable, r
 from launcher.referee import Progress
 from launcher.supervise import Child, Supervisor, say
 from protocol import keys
-from protocol.bus import Fifo, Latest, Subscription, ZenohBus
+from protocol.bus import Fifo, Latest, RateLimitedLog, Subscription, ZenohBus
+from protocol.durable import CHECKPOINT_ENV
 from protocol.messages import (
     Clock,
     Goal,
@@ -44,10 +45,6 @@ EXIT_BAD_INPUT = 2
 EXIT_CHILD_DIED = 3
 """Exit codes: 0 the mission succeeded (``ok``), 1 it failed (time limit, points skipped,
 contact, nothing done), 2 bad input, 3 a component died; 128 + n when stopped by signal n."""
-
-CHECKPOINT_ENV = "RADIC_CHECKPOINT_DIR"
-"""Every child's environment names a per-run directory for durable state, so a restarted
-component finds what its predecessor checkpointed."""
 
 
 @dataclass
@@ -145,6 +142,7 @@ class Launcher:
         self.t_ready_sim: float | None = None
         self.done_event = asyncio.Event()
         self.run_dir: Path | None = None
+        self._warn = RateLimitedLog(log)
         # fail now, before anything starts, if the task cannot be handed over
         task_message(self.launch, scenario, 0.0)
 
@@ -312,7 +310,8 @@ class Launcher:
         async def pump(name: str) -> None:
             async for msg in subs[name]:
                 if name == "clock":
-                    prog.t_sim = msg.t
+                    if not prog.on_clock(msg.t, time.monotonic(), self.opts.rtf):
+                        self._warn.warn("clock", f"implausible sim/clock t={msg.t:.6g} s ignored")
                 elif name == "truth":
                     prog.on_truth(msg)
                 elif name == "events":

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import os
 import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -42,6 +43,18 @@ def say(text: str) -> None:
     print(f"[run_all] {text}", file=sys.stderr, flush=True)
 
 
+_SETPRIV = shutil.which("setpriv") if sys.platform.startswith("linux") else None
+
+
+def _with_pdeathsig(argv: list[str]) -> list[str]:
+    """``argv`` run through util-linux's ``setpriv --pdeathsig KILL`` where it exists: the
+    parent-death signal survives ``exec``, so any command (a user's swapped binary or
+    script, which knows nothing of ``protocol.node``) dies with the launcher, ``kill -9``
+    included. Components built on ``protocol.node`` arm their own (SIGTERM, for a clean
+    shutdown) on top, which replaces this one."""
+    return [_SETPRIV, "--pdeathsig", "KILL", *argv] if _SETPRIV else list(argv)
+
+
 @dataclass
 class Child:
     """A component process: its argv, extra environment, restarts and CPU readings."""
@@ -66,7 +79,7 @@ class Child:
         from protocol.node import PARENT_ENV
 
         self.proc = subprocess.Popen(
-            self.argv,
+            _with_pdeathsig(self.argv),
             cwd=ROOT,
             stdout=sys.stderr,
             stdin=subprocess.DEVNULL,

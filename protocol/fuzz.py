@@ -7,13 +7,15 @@ run, and prints one JSON line of what it sent. Two families:
 * **malformed**: random bytes, truncated or wrong-typed msgpack, missing fields, non-finite
   numbers, integers beyond 64 bits, deep nesting, payloads over the size limit. The codec
   must refuse every one; the receiver counts it and goes on.
-* **hostile but well-formed** (``--hostile``, on by default): values the codec accepts but a
+* **hostile but well-formed** (on unless ``--no-hostile``): values the codec accepts but a
   careless component would act on: a plan 10 km outside the world, a goal whose place name
   is 100 kB, a scan whose float32 ``bin`` array hides a NaN. Components must refuse them
   with a reason (a plan outside the world's bounds is ``rejected``) and keep the mission.
 
 Well-formed input that a stranger may legitimately send (an in-bounds plan, a ``cmd_vel``)
 is left out: keeping strangers off the bus is what ``run_all.py --secure`` is for.
+``--spoof`` sends only such input of another kind (stamps far in the past or future,
+encoders jumping by 2**31 ticks), to check that no component crashes on it.
 """
 
 from __future__ import annotations
@@ -156,6 +158,25 @@ def hostile(kind: str, robot: str, rng: random.Random) -> tuple[str, bytes] | No
     return None
 
 
+SPOOFED_KINDS = ("clock", "encoders", "scan", "sonar")
+
+
+def spoofed(kind: str, robot: str, rng: random.Random) -> tuple[str, bytes] | None:
+    """A well-formed payload only ``--secure`` keeps out, for a key of ``kind``: stamps far
+    in the past or future and encoders jumping by 2**31 ticks. Components must not crash
+    or wedge on them (the mission may suffer: that is what ``--secure`` is for)."""
+    t = rng.choice([0.0, -1e9, 1e300, -1e300, 1e-300])
+    if kind == "clock":
+        return keys.clock(), Clock(t=t).encode()
+    if kind == "encoders":
+        jump = rng.choice([2**31, -(2**31), 2**62])
+        return keys.encoders(robot), Encoders(t=t, left=jump, right=-jump).encode()
+    if kind in ("scan", "sonar"):
+        key = keys.scan(robot) if kind == "scan" else keys.sonar(robot)
+        return key, msgpack.packb({**FIELDS[kind], "t": t})
+    return None
+
+
 @dataclass
 class Flood:
     """A seeded stream of hostile payloads over every target key."""
@@ -163,14 +184,23 @@ class Flood:
     robot: str
     seed: int = 0
     with_hostile: bool = True
+    only_spoofed: bool = False
     sent: dict[str, int] = field(default_factory=dict)
 
     def payloads(self, count: int) -> Iterator[tuple[str, bytes]]:
         """``count`` (key, payload) pairs, round-robin over the target keys."""
         rng = random.Random(self.seed)
         tgts = targets(self.robot)
+        if self.only_spoofed:
+            tgts = [(k, kind) for k, kind in tgts if kind in SPOOFED_KINDS]
         for i in range(count):
             key, kind = tgts[i % len(tgts)]
+            if self.only_spoofed:
+                pair = spoofed(kind, self.robot, rng)
+                assert pair is not None
+                self.sent["spoofed"] = self.sent.get("spoofed", 0) + 1
+                yield pair
+                continue
             if self.with_hostile and rng.random() < 0.2:
                 pair = hostile(kind, self.robot, rng)
                 if pair is not None:
@@ -232,6 +262,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=600.0, help="payloads per second (default: 600)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     p.add_argument("--no-hostile", action="store_true", help="only malformed payloads")
+    p.add_argument(
+        "--spoof",
+        action="store_true",
+        help="only spoofed well-formed payloads (stamps far off, encoders jumping 2**31): "
+        "what only --secure keeps out",
+    )
     return p
 
 
@@ -239,7 +275,7 @@ async def _main(args: argparse.Namespace) -> dict[str, object]:
     from protocol.bus import ZenohBus
 
     bus = ZenohBus.open("fuzz", args.robot, connect=[args.connect])
-    stream = Flood(args.robot, args.seed, not args.no_hostile)
+    stream = Flood(args.robot, args.seed, not args.no_hostile, args.spoof)
     t0 = time.monotonic()
     try:
         n = await flood(bus.publish_raw, stream.payloads(args.count), args.rate)

@@ -111,17 +111,59 @@ class OdomPose:
 
 
 class DeadReckoning:
-    """Integrates cumulative encoder readings into an :class:`OdomPose` (§4.3.1)."""
+    """Integrates cumulative encoder readings into an :class:`OdomPose` (§4.3.1).
 
-    def __init__(self, *, geometry: WheelGeometry, max_wheel_speed: float = 5.0) -> None:
+    **Implausible readings.** A reading stamped more than ``max_rewind`` s before the
+    last one (or not finite), or implying a wheel faster than ``max_wheel_speed`` [m/s]
+    over the elapsed sim time
+    (counted as at least ``min_dt`` and at most ``max_gap`` s, so no reading moves a
+    wheel more than ``max_wheel_speed * max_gap`` m however long the gap: a stamp from
+    the far future does not license a huge jump), is refused: the pose stays, and
+    ``rejected`` and ``last_rejection`` say so. A one-off glitch (a counter jumping by
+    2**31 and back, a spoofed stamp) is then simply skipped: the next reading is
+    integrated from the last good one and nothing is lost. When the next reading agrees
+    with the refused one but not with the last good one, the counters (or the clock)
+    were re-based (a restarted simulator, a counter reset): the refused reading becomes
+    the new reference (``reanchored`` counts it) and integration continues from there,
+    the pose unchanged, so odometry never wedges on a permanent offset and the jump
+    itself is never integrated. Only the one step of travel between the last good
+    reading and the refused one is lost.
+
+    **Rewinds.** A restarted simulator resumes from its own checkpoint, up to a fraction
+    of a second old: its clock and its counters step back together, consistently with
+    the pose it resumes. A reading stamped at most ``max_rewind`` s before the last one,
+    with counts plausible for that interval, is therefore integrated like any other
+    (negative increments roll the pose back along the wheels' path), so the estimate
+    follows the rewound world instead of keeping the pose it had before the rewind.
+    """
+
+    def __init__(
+        self,
+        *,
+        geometry: WheelGeometry,
+        max_wheel_speed: float = 5.0,
+        min_dt: float = 0.1,
+        max_gap: float = 2.0,
+        max_rewind: float = 1.0,
+    ) -> None:
         """``geometry``: wheel diameters [m], gear ratios, counts/rev, wheel base [m].
-        ``max_wheel_speed`` [m/s]: a reading implying a faster wheel is implausible."""
+        ``max_wheel_speed`` [m/s]: a reading implying a faster wheel is implausible
+        (4x the simulated Pioneer's 1.2 m/s). ``min_dt``, ``max_gap`` [s sim time]:
+        the elapsed time the plausibility bound assumes is clipped to this range (one
+        control period of slack after a pause; at most 10 m of wheel travel per
+        reading with the defaults). ``max_rewind`` [s sim time]: how far back a reading
+        may be stamped and still be integrated (see Rewinds)."""
         self.geometry = geometry
+        self.max_rewind = max_rewind
         self.max_wheel_speed = max_wheel_speed
+        self.min_dt = min_dt
+        self.max_gap = max_gap
         self._ref: tuple[int, int] | None = None
+        self._refused: tuple[float, int, int] | None = None  # the last refused reading
         self.pose: OdomPose | None = None
         self.distance = 0.0  # total centre-point travel [m], |dU| summed
         self.rejected = 0  # readings refused as implausible (time going back, tick jumps)
+        self.reanchored = 0  # times a refused reading became the reference (see the class)
         self.last_rejection = ""
 
     @property
@@ -129,36 +171,68 @@ class DeadReckoning:
         """True once the reference reading has been seen."""
         return self._ref is not None
 
-    def update(self, t: float, left: int, right: int) -> OdomPose:
-        """Add one cumulative reading (ticks) taken at sim time ``t`` [s].
+    @property
+    def ticks(self) -> tuple[int, int] | None:
+        """The (left, right) cumulative counts :attr:`pose` belongs to (None before the
+        first reading): the next reading is integrated relative to them."""
+        return self._ref
 
-        A reading stamped before the last one, or implying a wheel faster than
-        ``max_wheel_speed`` (a counter glitch), is refused: the pose stays, ``rejected``
-        counts it and ``last_rejection`` says why.
-        """
+    def resume(self, pose: OdomPose, ticks: tuple[int, int], distance: float = 0.0) -> None:
+        """Continue from a saved ``pose`` and the ``ticks`` (left, right) it belongs to
+        (a checkpoint): the next reading is integrated relative to those counts, not
+        taken as a new reference at the origin."""
+        self.pose = pose
+        self._ref = (int(ticks[0]), int(ticks[1]))
+        self._refused = None
+        self.distance = distance
+
+    def _implausible(self, t: float, n_l: int, n_r: int, since: float) -> str:
+        """Why a reading (t [s], count increments) after one at ``since`` [s] is
+        implausible, or "" when it is not."""
+        dt = t - since
+        if not math.isfinite(t) or dt < -self.max_rewind:
+            return f"encoders at t={t:.6g} s: time went back (last good reading at {since:.6g} s)"
+        dt = abs(dt)  # a rewind of the simulator: the counts must fit the interval too
+        g = self.geometry
+        travel = max(abs(g.c_m_left * n_l), abs(g.c_m_right * n_r))
+        limit = self.max_wheel_speed * min(max(dt, self.min_dt), self.max_gap)
+        if travel > limit:
+            return (
+                f"encoders at t={t:.6g} s: {travel:.3g} m of wheel travel in {dt:.3g} s "
+                f"exceeds {self.max_wheel_speed:g} m/s (at most {limit:.3g} m)"
+            )
+        return ""
+
+    def update(self, t: float, left: int, right: int) -> OdomPose:
+        """Add one cumulative reading (ticks) taken at sim time ``t`` [s]; an implausible
+        one is refused or re-anchors (see the class docstring)."""
         if self._ref is None or self.pose is None:
             self._ref = (left, right)
             self.pose = OdomPose(t, 0.0, 0.0, 0.0)
             return self.pose
-        g = self.geometry
-        n_l = left - self._ref[0]
-        n_r = right - self._ref[1]
-        du_l = g.c_m_left * n_l
-        du_r = g.c_m_right * n_r
-        dt = t - self.pose.t
-        # one control period of slack, so a first reading after a pause is not refused
-        limit = self.max_wheel_speed * max(dt, 0.1)
-        if dt < 0 or abs(du_l) > limit or abs(du_r) > limit:
-            self.rejected += 1
-            self.last_rejection = (
-                f"encoders at t={t:.3f} s: time went back"
-                if dt < 0
-                else f"encoders at t={t:.3f} s: {max(abs(du_l), abs(du_r)):.3g} m of wheel travel "
-                f"in {dt:.3f} s exceeds {self.max_wheel_speed:g} m/s"
-            )
-            return self.pose
-        self._ref = (left, right)
         p = self.pose
+        why = self._implausible(t, left - self._ref[0], right - self._ref[1], p.t)
+        if why:
+            r = self._refused
+            if r is None or self._implausible(t, left - r[1], right - r[2], r[0]):
+                self._refused = (t, left, right)
+                self.rejected += 1
+                self.last_rejection = why
+                return p
+            # Two readings agree with each other and not with the reference: the counters
+            # or the clock were re-based. The refused one becomes the reference.
+            self.reanchored += 1
+            self.last_rejection = (
+                f"encoders re-anchored at t={r[0]:.3f} s (counts {r[1]}, {r[2]}): "
+                f"the next reading agrees with it, not with the last good one"
+            )
+            self._ref = (r[1], r[2])
+            p = self.pose = OdomPose(r[0], p.x, p.y, p.theta)
+        self._refused = None
+        g = self.geometry
+        du_l = g.c_m_left * (left - self._ref[0])
+        du_r = g.c_m_right * (right - self._ref[1])
+        self._ref = (left, right)
         step = diff_drive_step(p.x, p.y, p.theta, du_l, du_r, wheel_base=g.wheel_base)
         self.pose = OdomPose(t, step.x, step.y, step.theta)
         self.distance += abs(step.travel)

@@ -141,13 +141,14 @@ import functools
 import math
 import numbers
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from geometry.angles import wrap_angle
 from geometry.free_space import FreeSpace
+from radic.checkpoint import GoalRecord, MemoryState, PendingPlan, PlanRecord
 from radic.core import Goal, GoalStrategy, OrderedBlocking, Radic
 from radic.dead_reckoning import DeadReckoning, OdomPose, WheelGeometry
 from radic.floating import floating_sequence
@@ -183,6 +184,12 @@ action's vector lengths stay below 1e25, far from float overflow."""
 NAV_MIN_RATIO = 1e-6
 """Smallest guard_min_ratio [1] NavConfig accepts (default 0.1): the reactive vector's
 length divides by its square (1e-12)."""
+NAV_MAX_COORD = 1e7
+"""Largest plan coordinate magnitude [m] accepted even when no map is known: far beyond
+any world, and small enough that frame changes and distances cannot overflow."""
+NAV_MAX_CLOCK_STEP = 5.0
+"""Most RADIC's clock advances between two updates [s] (see :meth:`NavigationRadic.clock`):
+a stamp from the far future cannot time every goal out at once."""
 NAV_MAX_REACH = 10.0
 """Largest guard_slow and goal_max_move [m] NavConfig accepts (defaults 0.7, 0.6): the
 guard samples its arc every 0.02 m up to guard_slow, and clear_of searches goal_max_move
@@ -211,6 +218,7 @@ _UNITS = {
     "avoid_past_spacing": "m",
     "avoid_past_decay": "s",
     "avoid_past_radius": "m",
+    "bounds_margin": "m",
 }
 
 
@@ -247,6 +255,8 @@ class NavConfig:
     avoid_past_radius [m] influence; avoid_past_gain [1]; avoid_past_min_strength [1]
     below which a repulsor leaves M. append_plans: a new plan is queued behind the
     current one instead of replacing it. max_plan_points: larger plans are rejected.
+    bounds_margin [m]: when the world's bounds are known, a plan with a point farther
+    than this outside them is rejected.
     """
 
     epsilon: float = 0.15
@@ -285,6 +295,7 @@ class NavConfig:
     avoid_past_min_strength: float = 0.05
     append_plans: bool = False
     max_plan_points: int = 100_000
+    bounds_margin: float = 1.0
 
     def __post_init__(self) -> None:
         """Reject every value with which the handler would raise or compute NaN/inf (or
@@ -485,7 +496,8 @@ class Decayed:
 
     def __call__(self, goal: Goal[Any], state: NavState) -> bool:
         """True when the repulsor's strength has decayed below ``minimum``."""
-        age = state.t - goal.value.born_t
+        # age >= 0: a clock that went back must not overflow exp (strength stays <= 1)
+        age = max(0.0, state.t - goal.value.born_t)
         return math.exp(-age / self.decay) < self.minimum
 
 
@@ -494,7 +506,8 @@ class Decayed:
 
 @dataclass(frozen=True, slots=True)
 class NavState:
-    """currentState: t [s sim time], odom pose x, y [m], theta [rad]."""
+    """currentState: t [s, RADIC's clock: :meth:`NavigationRadic.clock`], odom pose x,
+    y [m], theta [rad]."""
 
     t: float
     x: float
@@ -504,7 +517,7 @@ class NavState:
 
 @dataclass(frozen=True, slots=True)
 class NavSense:
-    """S-change: the update's sim time t [s], the dead-reckoning pose (or None
+    """S-change: the update's time t [s, RADIC's clock], the dead-reckoning pose (or None
     when no encoder reading arrived yet) and the fresh range-sensor obstacle points
     (N, 2) [m, base frame] of all range sensors (``points``, for the guard) and of the
     most precise one (``goal_points``: the laser when fresh, else the sonar, with its
@@ -590,11 +603,16 @@ class NavEvent:
 
 @dataclass(slots=True)
 class _PlanTrack:
-    """An accepted plan between its first update and its terminal event: its id and
-    the number of its plan points not yet reached or skipped."""
+    """An accepted plan between its first update and its terminal event: its id, the
+    number of its plan points not yet reached or skipped, its points [m, map frame] and
+    speed [m/s], and the indices reached and skipped so far (for the checkpoint)."""
 
     plan_id: int
     left: int
+    points: tuple[tuple[float, float], ...] = ()
+    speed: float = 0.0
+    reached: list[int] = field(default_factory=list)
+    skipped: list[int] = field(default_factory=list)
 
 
 class PlanRejected(ValueError):
@@ -613,6 +631,9 @@ class NavigationAdapter:
         self.config = config
         self.start_pose = start_pose
         self._last_repulsor: tuple[float, float] | None = None
+        self.changes = 0
+        """Counts changes to plan goals update_goal makes (placed, moved clear): with the
+        navigator's own, they tell the node when to checkpoint."""
         self.pursuing = False
         """Whether a plan is in progress. Avoid-past (§4.3.2) exists to pull the robot out
         of places it keeps revisiting on the way to a goal, so repulsors are laid and act
@@ -636,6 +657,12 @@ class NavigationAdapter:
         if self.config.goal_timeout is not None:
             return (Within(eps), Timeout(self.config.goal_timeout))
         return (Within(eps),)
+
+    def restore_goal(self, value: NavPoint) -> Goal[NavPoint]:
+        """A goal for a checkpointed ``value`` with the conditions convert_goal gives
+        its kind (B_G is set when the goals are chained)."""
+        eps = self.config.epsilon if value.kind == "plan" else self.config.floating_epsilon
+        return Goal(value, self._conditions(eps))
 
     def convert_goal(
         self,
@@ -762,8 +789,10 @@ class NavigationAdapter:
                 p.ox = p.ox + p.f * math.cos(state.theta)
                 p.oy = p.oy + p.f * math.sin(state.theta)
                 p.placed = True
+                self.changes += 1
         if p.kind == "repulsor":
-            p.strength = math.exp(-(state.t - p.born_t) / self.config.avoid_past_decay)
+            age = max(0.0, state.t - p.born_t)  # see Decayed: exp must not overflow
+            p.strength = math.exp(-age / self.config.avoid_past_decay)
         if p.placed:
             c, s = math.cos(state.theta), math.sin(state.theta)
             dx, dy = p.ox - state.x, p.oy - state.y
@@ -797,6 +826,7 @@ class NavigationAdapter:
                     p.rx, p.ry = rx, ry
                     p.ox = state.x + c * rx - s * ry
                     p.oy = state.y + s * rx + c * ry
+                    self.changes += 1
         return p
 
     def choose_action(self, goal: Goal[NavPoint], action: NavAction) -> NavAction:
@@ -1035,6 +1065,13 @@ def guarded_cmd(
 class NavigationRadic:
     """The navigation RADIC as one pure object: dead reckoning + core + adapter,
     plan validation, events and status. The node feeds it messages' values.
+
+    **RADIC's clock.** Goal timeouts, activation times and repulsor decay run on
+    :meth:`clock`, which follows the updates' sim time exactly while it advances by
+    at most :data:`NAV_MAX_CLOCK_STEP` per update, and otherwise (a stamp going back,
+    or jumping far ahead: a restarted or spoofed clock) advances by 0 or that step
+    instead: it never goes back (no negative ages, exp cannot overflow) and one hostile
+    stamp cannot time every goal out. Events keep the updates' own stamps.
     """
 
     def __init__(
@@ -1043,10 +1080,14 @@ class NavigationRadic:
         config: NavConfig,
         geometry: WheelGeometry,
         start_pose: tuple[float, float, float],
+        bounds: tuple[float, float, float, float] | None = None,
     ) -> None:
         """``config``; ``geometry`` (wheel sizes [m], counts, wheel base [m]);
-        ``start_pose`` (x [m], y [m], theta [rad]) in the map frame."""
+        ``start_pose`` (x [m], y [m], theta [rad]) in the map frame; the world's
+        ``bounds`` (xmin, ymin, xmax, ymax) [m, map frame] when the map is known
+        (plans reaching ``config.bounds_margin`` beyond them are rejected)."""
         self.config = config
+        self.bounds = bounds
         self.adapter = NavigationAdapter(config=config, start_pose=start_pose)
         self.core = Radic(adapter=self.adapter)
         self.strategy = OrderedBlocking(append=config.append_plans)
@@ -1068,6 +1109,51 @@ class NavigationRadic:
             None,
         )
         self.updates = 0
+        self._changes = 0  # goal-memory changes (plans accepted/applied/ended, points done)
+        self._clock_raw: float | None = None  # the last update's stamp [s]
+        self._clock_base = (0.0, 0.0)  # (stamp, clock) [s]: clock = base[1] + (t - base[0])
+        self._resume_clock: float | None = None  # the clock to continue from (restore)
+        self.clock_jumps = 0  # updates whose stamp went back or jumped too far ahead
+
+    @property
+    def changes(self) -> int:
+        """A counter that moves whenever the goal memory changes (a plan accepted,
+        applied, cancelled or ended, a point reached, skipped, placed or moved): the
+        node checkpoints when it has moved."""
+        return self._changes + self.adapter.changes
+
+    def clock(self, t: float) -> float:
+        """RADIC's clock [s] at an update stamped ``t`` [s sim time] (see the class
+        docstring); call once per update."""
+        last = self._clock_raw
+        if last is None:
+            if self._resume_clock is not None:
+                self._clock_base = (t, self._resume_clock)
+                self._resume_clock = None
+        else:
+            dt = t - last
+            if not 0.0 <= dt <= NAV_MAX_CLOCK_STEP:
+                self.clock_jumps += 1
+                b = self._clock_base
+                before = b[1] + (last - b[0])
+                self._clock_base = (t, before + min(max(dt, 0.0), NAV_MAX_CLOCK_STEP))
+        self._clock_raw = t
+        b = self._clock_base
+        return b[1] + (t - b[0])
+
+    @property
+    def v_ref(self) -> float:
+        """The reactive layer's highest forward speed so far [m/s] (v_ref of
+        :meth:`NavigationAdapter.default_action`)."""
+        return self._v_r_max
+
+    @property
+    def clock_now(self) -> float | None:
+        """RADIC's clock [s] at the last update, or None before the first."""
+        if self._clock_raw is None:
+            return self._resume_clock
+        b = self._clock_base
+        return b[1] + (self._clock_raw - b[0])
 
     # inputs
     def on_encoders(self, t: float, left: int, right: int) -> OdomPose:
@@ -1098,7 +1184,10 @@ class NavigationRadic:
         """(all fresh range points, the laser's if fresh else the sonar's, the field of
         view of the latter)."""
         max_age = self.config.guard_max_age
-        key = [p for tp, p in self._ranges.values() if t - tp <= max_age]
+        # A reading stamped far ahead of the update (a spoofed or restarted clock) is
+        # not fresh, so it cannot stand in for the sensor forever.
+        ahead = -NAV_MAX_CLOCK_STEP
+        key = [p for tp, p in self._ranges.values() if ahead <= t - tp <= max_age]
         cached_key, cached, _ = self._fresh_cache
         if len(key) == len(cached_key):
             for a, b in zip(key, cached_key, strict=True):
@@ -1108,7 +1197,7 @@ class NavigationRadic:
                 # The same readings (arrays are replaced, never changed, on arrival):
                 # the same answer. Sources and fov change only with a reading.
                 return cached
-        fresh = {k: p for k, (tp, p) in self._ranges.items() if t - tp <= max_age}
+        fresh = {k: p for k, (tp, p) in self._ranges.items() if ahead <= t - tp <= max_age}
         out = self._collect_fresh(fresh)
         space = (
             None if out[0] is None else FreeSpace(out[0], half_width=self.config.guard_half_width)
@@ -1132,7 +1221,9 @@ class NavigationRadic:
     def validate_plan(
         self, points: Sequence[Sequence[float]], speed: float | None, frame: str = "map"
     ) -> tuple[tuple[tuple[float, float], ...], float]:
-        """Checked points and speed, or :class:`PlanRejected` naming the reason. No
+        """Checked points and speed, or :class:`PlanRejected` naming the reason (a
+        point not finite, beyond :data:`NAV_MAX_COORD`, or more than
+        ``config.bounds_margin`` outside the world's bounds when they are known). No
         points is valid: the empty plan cancels (see :meth:`submit_plan`)."""
         if frame != "map":
             raise PlanRejected(f"frame {frame!r} is not 'map'")
@@ -1148,6 +1239,18 @@ class NavigationRadic:
             x, y = float(p[0]), float(p[1])
             if not (math.isfinite(x) and math.isfinite(y)):
                 raise PlanRejected(f"point {i} is not finite ({x}, {y})")
+            if abs(x) > NAV_MAX_COORD or abs(y) > NAV_MAX_COORD:
+                raise PlanRejected(
+                    f"point {i} ({x:g}, {y:g}) is more than {NAV_MAX_COORD:g} m from the origin"
+                )
+            if self.bounds is not None:
+                x0, y0, x1, y1 = self.bounds
+                m = self.config.bounds_margin
+                if not (x0 - m <= x <= x1 + m and y0 - m <= y <= y1 + m):
+                    raise PlanRejected(
+                        f"point {i} ({x:g}, {y:g}) is outside the world's bounds "
+                        f"[{x0:g}, {y0:g}, {x1:g}, {y1:g}] by more than {m:g} m"
+                    )
             out.append((x, y))
         s = self.config.speed if speed is None else float(speed)
         if not (math.isfinite(s) and s > 0):
@@ -1185,6 +1288,7 @@ class NavigationRadic:
             return [NavEvent(t, plan_id, "rejected", None, str(e))]
         if not pts:
             return self._cancel(t, plan_id)
+        self._changes += 1
         events: list[NavEvent] = []
         if not self.config.append_plans:
             for old in self._pending:
@@ -1212,6 +1316,7 @@ class NavigationRadic:
         self.adapter.pursuing = False
         self._last_id = plan_id
         self.total = self.reached = self.skipped = 0
+        self._changes += 1
         return events
 
     def _apply_pending(self, t: float) -> tuple[tuple[NavPlan, ...] | None, list[NavEvent]]:
@@ -1220,6 +1325,7 @@ class NavigationRadic:
         if not self._pending:
             return None, []
         plans, self._pending = tuple(self._pending), []
+        self._changes += 1
         events: list[NavEvent] = []
         if not self.config.append_plans:
             reason = f"superseded by plan {plans[-1].plan_id}"
@@ -1227,7 +1333,7 @@ class NavigationRadic:
             self._plans = []
             self.total = self.reached = self.skipped = 0
         for p in plans:
-            self._plans.append(_PlanTrack(p.plan_id, len(p.points)))
+            self._plans.append(_PlanTrack(p.plan_id, len(p.points), p.points, p.speed))
             self.total += len(p.points)
         self._last_id = plans[-1].plan_id
         return plans, events
@@ -1236,12 +1342,15 @@ class NavigationRadic:
         """A plan point of ``plan_id`` ended (``kind`` reached or skipped): its event, and
         ``done`` when it was the plan's last."""
         events = [NavEvent(t, plan_id, kind, index, reason)]
-        if kind == "reached":
+        self._changes += 1
+        reached = kind == "reached"
+        if reached:
             self.reached += 1
         else:
             self.skipped += 1
         for k, track in enumerate(self._plans):
             if track.plan_id == plan_id:
+                (track.reached if reached else track.skipped).append(index)
                 track.left -= 1
                 if track.left <= 0:
                     del self._plans[k]
@@ -1252,12 +1361,13 @@ class NavigationRadic:
     def on_reactive(self, *, t: float, v: float, w: float) -> tuple[float, float, list[NavEvent]]:
         """One intercepted reactive command (v [m/s], w [rad/s]) at sim time t [s]:
         runs updateRADIC and returns the command to publish plus events."""
+        now = self.clock(t)
         d_goals, events = self._apply_pending(t)
         if self.config.range_guard:
             pts, goal_pts, fov = self._fresh_points(t)
         else:
             pts, goal_pts, fov = None, None, (-math.pi, math.pi)
-        sense = NavSense(t, self.odom.pose, pts, goal_pts, fov)
+        sense = NavSense(now, self.odom.pose, pts, goal_pts, fov)
         self.adapter.pursuing = bool(self._plans)
         if v > self._v_r_max:
             self._v_r_max = v
@@ -1279,6 +1389,99 @@ class NavigationRadic:
         if action.steered and cmd_v > 0.0 and pts is not None:
             cmd_v, cmd_w = guarded_cmd(cmd_v, cmd_w, w, pts, self.config, space=space)
         return cmd_v, cmd_w, events
+
+    # checkpoint
+    def memory_state(self) -> MemoryState:
+        """The goal memory as plain records (see :mod:`radic.checkpoint`); O(goals)."""
+        goals = []
+        for g in self.core.memory:
+            if not g.ordered:
+                continue  # avoid-past repulsors are not kept
+            p = g.value
+            goals.append(
+                GoalRecord(
+                    p.kind,
+                    p.plan_id,
+                    p.index,
+                    p.ox,
+                    p.oy,
+                    p.speed,
+                    p.f,
+                    p.placed,
+                    p.moved,
+                    p.seg,
+                    p.sx,
+                    p.sy,
+                    p.activated_t,
+                )
+            )
+        return MemoryState(
+            last_id=self._last_id,
+            total=self.total,
+            reached=self.reached,
+            skipped=self.skipped,
+            plans=tuple(
+                PlanRecord(tr.plan_id, tr.points, tr.speed, tuple(tr.reached), tuple(tr.skipped))
+                for tr in self._plans
+            ),
+            pending=tuple(PendingPlan(p.plan_id, p.points, p.speed) for p in self._pending),
+            goals=tuple(goals),
+        )
+
+    def restore(
+        self,
+        memory: MemoryState,
+        *,
+        pose: OdomPose | None = None,
+        clock: float | None = None,
+        v_ref: float = 0.0,
+    ) -> None:
+        """Continue from a checkpoint: the goal memory ``memory`` (its goals chained in
+        their order, each with the conditions of its kind), the dead-reckoned ``pose``
+        (the state convert_goal starts pending plans' floating points from), RADIC's
+        ``clock`` [s] (it resumes from there: downtime does not count towards a goal's
+        timeout) and the reactive layer's highest speed ``v_ref`` [m/s]. No event is
+        emitted: points already reached or skipped are simply not in M."""
+        self._plans = [
+            _PlanTrack(p.plan_id, p.left, p.points, p.speed, list(p.reached), list(p.skipped))
+            for p in memory.plans
+        ]
+        self._pending = [NavPlan(p.plan_id, p.points, p.speed) for p in memory.pending]
+        self._last_id = memory.last_id
+        self.total, self.reached, self.skipped = memory.total, memory.reached, memory.skipped
+        m = self.core.memory
+        m.discard_where(lambda g: True)
+        goals = [
+            self.adapter.restore_goal(
+                NavPoint(
+                    r.kind,
+                    r.plan_id,
+                    r.index,
+                    r.x,
+                    r.y,
+                    r.speed,
+                    f=r.f,
+                    placed=r.placed,
+                    activated_t=r.activated_t,
+                    moved=r.moved,
+                    seg=r.seg,
+                    sx=r.sx,
+                    sy=r.sy,
+                )
+            )
+            for r in memory.goals
+        ]
+        OrderedBlocking(append=True).relate(goals, m)
+        m.extend(goals)
+        if pose is not None:
+            t0 = clock if clock is not None else pose.t
+            self.core.current_state = NavState(t0, pose.x, pose.y, pose.theta)
+        self._clock_raw = None
+        self._clock_base = (0.0, 0.0)
+        self._resume_clock = clock
+        self._v_r_max = max(0.0, v_ref)
+        self.adapter.pursuing = bool(self._plans)
+        self._changes += 1
 
     # outputs
     def pose_map(self) -> tuple[float, float, float, float]:

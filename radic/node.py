@@ -19,8 +19,63 @@ test drives it with plain messages; :func:`node_spec` declares it for the node r
 (:mod:`protocol.node`), which wires it to a bus.
 
 Configuration: defaults < the scenario (``--scenario NAME --set k=v``: start pose,
-robot geometry, speed, epsilon, floating points, goal timeout, avoid-past) < explicit
-flags.
+robot geometry, speed, epsilon, floating points, goal timeout, avoid-past, the world's
+bounds) < explicit flags.
+
+Restart without loss
+--------------------
+With ``--checkpoint FILE`` (or, without it, ``$RADIC_CHECKPOINT_DIR/radic-<robot>.ckpt``
+when that variable is set) RADIC keeps a checkpoint (:mod:`radic.checkpoint`): the
+dead-reckoned pose with the encoder counts and sim time it belongs to, and the goal
+memory. It is written atomically whenever the goal memory changes (a plan accepted,
+applied, cancelled or ended; a point reached, skipped, placed or moved), *before* the
+handler's events are published (a ``reached`` that went out is always in the
+checkpoint, so a restart never reaches a point twice), and with the pose at most every
+``--checkpoint-period`` s of sim time, from the encoders handler. On start a valid
+checkpoint is taken up at the first stamped input: the next encoder reading is
+integrated relative to the checkpoint's counts, the goal memory continues at the first
+point not reached or skipped (no new event for earlier ones; a finished plan leaves the
+pose and the status counters only), RADIC's clock continues from the checkpoint's (the
+downtime does not count towards a goal timeout) and a status with the resumed plan id is
+published. A checkpoint that is malformed, of another robot, of another scenario or
+configuration (fingerprint), or from the future (taken more than 1 s of sim time after
+the first input's stamp: an earlier run, or a simulator restarted afresh; a simulator
+restored from its own, slightly older, checkpoint is within that and rewinds the pose
+with its counters) is logged as an error naming the file and the field, counted
+(``checkpoint.load_errors``) and ignored: RADIC starts fresh and overwrites it.
+
+Hostile input
+-------------
+Well-formed but hostile messages neither crash RADIC nor wedge it:
+
+* **Stamps going back or far ahead** (``t`` from 100 to 0, -1e9 or 1e300; the codec
+  accepts any finite number): goal timeouts, activation and repulsor decay run on
+  RADIC's own clock, which never goes back and advances by at most 5 s per update
+  (:meth:`NavigationRadic.clock`, counted in ``nav.clock_jumps``); repulsor ages are
+  clamped at 0, so exp(-age/decay) cannot overflow. The periodic status, compass and
+  field re-base when their due time lies more than a period ahead; the silence watchdog
+  takes a reactive stamp more than the timeout away from the encoders' (either way) as
+  silence; ``last_t`` re-bases on a jump back of more than 1 s. Every reactive command
+  still gets its one cmd_vel, stamped with its own t.
+* **Encoder jumps** (2**31 counts in one message, and back): dead reckoning refuses any
+  reading implying more than 5 m/s of wheel speed over the elapsed time, which counts as
+  at most 2 s (so at most 10 m per reading, whatever the stamps), or stamped more than
+  1 s before the last good one (a shorter step back, with counts to match, is a
+  simulator restored from its checkpoint and is integrated); it logs and counts it
+  (``odom.rejected``) and integrates the next reading from the last good one. When two
+  readings agree with each other but not with the last good one (a counter reset) it
+  re-anchors on them (``odom.reanchored``) and goes on; the jump itself is never
+  integrated, so the pose stays finite and does not teleport.
+* **NaN/inf in a scan or sonar** (also inside a float32 ``bin``): the codec refuses the
+  message (NotFinite, counted as invalid by the runner); the node never sees it, and
+  scan_points/sonar_points would drop non-finite ranges anyway. A reading stamped more
+  than 5 s ahead of an update is not taken as fresh.
+* **Huge values**: a stamp of 1e300 is finite and accepted by the codec (see the first
+  point); negative or zero speed limits, NaN/inf anywhere, and wrong types are refused by
+  the codec (a plan so refused gets a ``rejected`` event with plan id -1). A plan with a
+  point farther than ``bounds_margin`` (1 m) outside the scenario's world, or beyond
+  1e7 m when no map is known, is rejected with a reason naming the point, and the
+  current plan stays.
 """
 
 from __future__ import annotations
@@ -28,13 +83,16 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any
 
 from protocol import keys
 from protocol.bus import Bus, DropOldest, Fifo, Latest, RateLimitedLog
+from protocol.durable import CHECKPOINT_ENV
 from protocol.messages import (
     CmdVel,
     Compass,
@@ -57,25 +115,47 @@ from protocol.node import (
     run_spec,
     serve,
 )
-from radic.dead_reckoning import WheelGeometry
-from radic.navigation import NavConfig, NavEvent, NavigationRadic, scan_points, sonar_points
+from radic.checkpoint import Checkpoint, CheckpointFile, OdomRecord, fingerprint
+from radic.dead_reckoning import OdomPose, WheelGeometry
+from radic.navigation import (
+    NAV_MAX_CLOCK_STEP,
+    NavConfig,
+    NavEvent,
+    NavigationRadic,
+    scan_points,
+    sonar_points,
+)
 from radic.virtual_sensors import CompassRadic, FieldPoint, FieldRadic
 
 log = logging.getLogger("radic.node")
+
+"""Environment variable naming the directory of ``radic-<robot>.ckpt`` when no
+``--checkpoint`` is given (the launcher sets it for every child)."""
+CLOCK_SLACK = 1.0
+"""[s] stamps this much older than the newest seen are reordering, not the clock going
+back; a checkpoint taken more than this after the first input's stamp is from the future."""
 
 
 @dataclass(frozen=True)
 class NodeConfig:
     """Process-level settings: silence_timeout [s sim time] before a stop;
-    status_period, sensor_period [s sim time]; field_falloff [1/m]."""
+    status_period, sensor_period [s sim time]; field_falloff [1/m]; checkpoint_period
+    [s sim time] between checkpoints of the pose alone."""
 
     silence_timeout: float = 0.5
     status_period: float = 0.5
     sensor_period: float = 0.1
     field_falloff: float = 0.5
+    checkpoint_period: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("silence_timeout", "status_period", "sensor_period", "field_falloff"):
+        for name in (
+            "silence_timeout",
+            "status_period",
+            "sensor_period",
+            "field_falloff",
+            "checkpoint_period",
+        ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 flag = "--" + name.replace("_", "-")
@@ -94,15 +174,25 @@ class RadicNode:
         start_pose: tuple[float, float, float],
         node_config: NodeConfig | None = None,
         field_points: Sequence[FieldPoint] = (),
+        bounds: tuple[float, float, float, float] | None = None,
+        checkpoint: CheckpointFile | None = None,
     ) -> None:
         """``robot`` id; navigation config; robot ``geometry``; ``start_pose`` (x [m],
-        y [m], theta [rad]) map frame; ``field_points`` for the field detector."""
+        y [m], theta [rad]) map frame; ``field_points`` for the field detector; the
+        world's ``bounds`` (xmin, ymin, xmax, ymax) [m] when the map is known (plans
+        outside are rejected); ``checkpoint``: the file to resume from (read here) and
+        keep up to date, or None."""
         self.robot = robot
         self.cfg = node_config or NodeConfig()
         self._odom_log = RateLimitedLog(log)
         self._plan_log = RateLimitedLog(log)  # refused plans (a foreign client may flood)
+        self._clock_log = RateLimitedLog(log)
+        self._ckpt_log = RateLimitedLog(log)
         self.errors = 0  # messages whose handling raised (logged, then skipped)
-        self.nav = NavigationRadic(config=nav_config, geometry=geometry, start_pose=start_pose)
+        self.clock_jumps = 0  # inputs whose stamp went back by more than CLOCK_SLACK
+        self.nav = NavigationRadic(
+            config=nav_config, geometry=geometry, start_pose=start_pose, bounds=bounds
+        )
         self.compass = CompassRadic(
             geometry=geometry, start_theta=start_pose[2], odom=self.nav.odom
         )
@@ -135,6 +225,106 @@ class RadicNode:
         self.listening: Callable[[str], bool] = lambda key: True
         """Whether anyone subscribes to a key; the process sets it to ``bus.matched`` so that
         the compass and field detector are computed and sent only while someone listens."""
+        self.checkpoint = checkpoint
+        self._resume = checkpoint.load() if checkpoint is not None else None
+        self.resumed: Checkpoint | None = None  # the checkpoint taken up, if any
+        self._saved_changes = -1  # nav.changes at the last checkpoint written
+        self._saved_t = -math.inf  # the sim time [s] of that checkpoint
+        self._memory: tuple[int, Any] = (-1, None)  # (nav.changes, MemoryState) cache
+
+    # --- time and checkpoints -----------------------------------------------------
+
+    def _seen(self, t: float) -> None:
+        """Note an input's stamp t [s] in ``last_t``: the newest, unless t went back by
+        more than CLOCK_SLACK (a restarted clock, or a spoofed stamp far ahead before):
+        then t, so one hostile stamp does not hold ``last_t`` for ever."""
+        if t > self.last_t:
+            self.last_t = t
+        elif t < self.last_t - CLOCK_SLACK:
+            self.clock_jumps += 1
+            self._clock_log.warn(
+                "back", f"sim time went back from {self.last_t:.6g} s to {t:.6g} s; re-based"
+            )
+            self.last_t = t
+
+    def _take_up(self, t: float) -> Out:
+        """At the first stamped input (t [s]): resume from the checkpoint read at start,
+        unless it is from the future (then it is ignored). Returns the status to publish."""
+        ck, self._resume = self._resume, None
+        store = self.checkpoint
+        if ck is None or store is None:
+            return []
+        if t < ck.t - CLOCK_SLACK:
+            store.refuse(
+                f"t: taken at sim time {ck.t:.3f} s, but the clock reads {t:.6g} s "
+                f"(an earlier run, or a restarted simulator)"
+            )
+            return []
+        o = ck.odom
+        pose = None
+        where = "no pose"
+        if o is not None:
+            pose = OdomPose(o.t, o.x, o.y, o.theta)
+            self.nav.odom.resume(pose, (o.left, o.right), o.distance)
+            _, x, y, th = self.nav.pose_map()
+            where = f"pose ({x:.3f}, {y:.3f}, {th:.3f}) at counts ({o.left}, {o.right})"
+        self.nav.restore(ck.memory, pose=pose, clock=ck.clock, v_ref=ck.v_ref)
+        self.resumed = ck
+        self._saved_changes = self.nav.changes
+        self._saved_t = ck.t
+        st = self.nav.status()
+        log.info(
+            "resumed from checkpoint %s taken at t=%.3f s: %s; plan %d, active point %s, "
+            "%d reached, %d skipped, %d left",
+            store.path,
+            ck.t,
+            where,
+            st["plan_id"],
+            st["active"],
+            st["reached"],
+            st["skipped"],
+            st["remaining"],
+        )
+        self._next_status = t + self.cfg.status_period
+        return [(self.k_status, self.status(t))]
+
+    def _save(self, t: float) -> None:
+        """Write a checkpoint (the memory records are rebuilt only when it changed)."""
+        store = self.checkpoint
+        if store is None:
+            return
+        nav = self.nav
+        changes = nav.changes
+        if self._memory[0] != changes:
+            self._memory = (changes, nav.memory_state())
+        odom = nav.odom
+        p, ticks = odom.pose, odom.ticks
+        rec = (
+            None
+            if p is None or ticks is None
+            else OdomRecord(p.t, p.x, p.y, p.theta, ticks[0], ticks[1], odom.distance)
+        )
+        ck = Checkpoint(
+            robot=self.robot,
+            fingerprint=store.fingerprint,
+            t=p.t if p is not None else self.last_t,
+            odom=rec,
+            memory=self._memory[1],
+            clock=nav.clock_now,
+            v_ref=nav.v_ref,
+        )
+        self._saved_changes = changes
+        self._saved_t = t
+        if not store.save(ck):
+            self._ckpt_log.warn(
+                "write",
+                f"checkpoint not written ({store.write_errors} failures): {store.last_error}",
+            )
+
+    def _save_if_changed(self) -> None:
+        """Checkpoint now if the goal memory changed since the last checkpoint."""
+        if self.checkpoint is not None and self.nav.changes != self._saved_changes:
+            self._save(self.last_t)
 
     def _events(self, events: list[NavEvent]) -> Out:
         out: Out = []
@@ -155,30 +345,42 @@ class RadicNode:
         return RadicStatus(t=t, **self.nav.status())
 
     def on_encoders(self, msg: Encoders) -> Out:
-        """Dead reckoning; silence watchdog; periodic status and virtual sensors."""
-        self.last_t = max(self.last_t, msg.t)
-        odom = self.nav.odom
-        before = odom.rejected
-        self.nav.on_encoders(msg.t, msg.left, msg.right)
-        if odom.rejected != before:
-            self._odom_log.warn(
-                "encoders", f"{odom.last_rejection} ({odom.rejected} refused so far)"
-            )
+        """Dead reckoning; silence watchdog; periodic status and virtual sensors; the
+        checkpoint when due."""
         t = msg.t
-        out: Out = []
+        out: Out = self._take_up(t) if self._resume is not None else []
+        self._seen(t)
+        odom = self.nav.odom
+        before = (odom.rejected, odom.reanchored)
+        self.nav.on_encoders(t, msg.left, msg.right)
+        if (odom.rejected, odom.reanchored) != before:
+            self._odom_log.warn(
+                "encoders",
+                f"{odom.last_rejection} ({odom.rejected} refused, {odom.reanchored} "
+                "re-anchored so far)",
+            )
         if self._silence_from is None:
             self._silence_from = t
         last = self._last_reactive_t if self._last_reactive_t is not None else self._silence_from
-        if t - last > self.cfg.silence_timeout and (
-            self._last_stop_t is None or t - self._last_stop_t >= self.cfg.silence_timeout
+        # abs: a reactive stamp far ahead of the encoders' (spoofed) is no sign of life,
+        # and a stop stamped far ahead must not hold the next one off for ever
+        timeout = self.cfg.silence_timeout
+        if abs(t - last) > timeout and (
+            self._last_stop_t is None or abs(t - self._last_stop_t) >= timeout
         ):
             self._last_stop_t = t
             self.stops += 1
             out.append((self.k_cmd, CmdVel(t=t, v=0.0, w=0.0)))
-        if t >= self._next_status:
+        # a due time more than a period ahead means the clock went back: re-base
+        if t >= self._next_status or self._next_status - t > self.cfg.status_period:
             self._next_status = t + self.cfg.status_period
             out.append((self.k_status, self.status(t)))
-        if t >= self._next_sensor:
+        if self.checkpoint is not None and (
+            self.nav.changes != self._saved_changes
+            or not 0.0 <= t - self._saved_t < self.cfg.checkpoint_period
+        ):
+            self._save(t)
+        if t >= self._next_sensor or self._next_sensor - t > self.cfg.sensor_period:
             self._next_sensor = t + self.cfg.sensor_period
             c = self.compass.read(t)
             if c.theta is not None and self.listening(self.k_compass):
@@ -196,13 +398,25 @@ class RadicNode:
 
         The silence watchdog (:meth:`on_encoders`) counts the command only once the
         navigation handler has returned one to send: a command whose handling raises
-        sends nothing, so it leaves the reactive layer as silent as before."""
-        self.last_t = max(self.last_t, msg.t)
-        v, w, events = self.nav.on_reactive(t=msg.t, v=msg.v, w=msg.w)
+        sends nothing, so it leaves the reactive layer as silent as before.
+
+        A change of the goal memory is checkpointed before the events are returned."""
+        taken = self._take_up(msg.t) if self._resume is not None else []
+        self._seen(msg.t)
+        nav = self.nav
+        jumps = nav.clock_jumps
+        v, w, events = nav.on_reactive(t=msg.t, v=msg.v, w=msg.w)
+        if nav.clock_jumps != jumps:
+            self._clock_log.warn(
+                "reactive",
+                f"reactive command stamped {msg.t:.6g} s: sim time went back or jumped ahead; "
+                f"RADIC's clock moves on by at most 5 s ({nav.clock_jumps} so far)",
+            )
         self._last_reactive_t = msg.t
         self._last_stop_t = None
         self.commands += 1
-        out: Out = [(self.k_cmd, CmdVel(t=msg.t, v=v, w=w))]
+        self._save_if_changed()
+        out: Out = [(self.k_cmd, CmdVel(t=msg.t, v=v, w=w)), *taken]
         if events:
             out += self._events(events)
             out.append((self.k_status, self.status(msg.t)))
@@ -224,7 +438,10 @@ class RadicNode:
         """A sonar cycle: obstacle points for the range guard (S-change). The laser's beams
         cover the ring's field of view at finer resolution, so while the laser is fresh
         the sonar is not processed; when the laser goes stale the guard falls back to it."""
-        if self._laser_t is not None and msg.t - self._laser_t <= self.nav.config.guard_max_age:
+        if (
+            self._laser_t is not None
+            and -NAV_MAX_CLOCK_STEP <= msg.t - self._laser_t <= self.nav.config.guard_max_age
+        ):
             self.sonar_skipped += 1
             return []
         self.nav.on_ranges(
@@ -234,11 +451,15 @@ class RadicNode:
 
     def on_plan(self, msg: Plan) -> Out:
         """Validate and queue a plan; a rejected plan yields a ``rejected`` event, an
-        accepted one may end others (``superseded``, or ``cancelled`` by an empty plan)."""
-        self.last_t = max(self.last_t, msg.t)
+        accepted one may end others (``superseded``, or ``cancelled`` by an empty plan).
+        An accepted plan is checkpointed before the events are returned."""
+        taken = self._take_up(msg.t) if self._resume is not None else []
+        # no self._seen(msg.t): a plan's stamp is its sender's clock, not the simulator's,
+        # and a stranger's plan stamped in the past must not re-base RADIC's time
         events = self.nav.submit_plan(
             t=msg.t, plan_id=msg.plan_id, points=msg.points, speed=msg.speed, frame=msg.frame
         )
+        self._save_if_changed()
         rejected = [e for e in events if e.kind == "rejected"]
         if rejected:
             self._plan_log.warn("rejected", f"plan {msg.plan_id} rejected: {rejected[0].reason}")
@@ -246,7 +467,7 @@ class RadicNode:
             log.info("plan %d accepted: %d points", msg.plan_id, len(msg.points))
         else:
             log.info("plan %d (empty) accepted: cancels %d plan(s)", msg.plan_id, len(events))
-        out = self._events(events)
+        out = taken + self._events(events)
         if not msg.points and not rejected:
             out.append((self.k_status, self.status(self.last_t)))
         return out
@@ -393,6 +614,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="a §5.4 field-strength point (repeatable)",
     )
     o.add_argument("--field-falloff", type=float, default=0.5, help="strength lost per m [1/m]")
+    c = p.add_argument_group("checkpoint (restart without loss)")
+    c.add_argument(
+        "--checkpoint",
+        metavar="FILE",
+        help=f"keep a checkpoint in FILE and resume from it at start (default: "
+        f"${CHECKPOINT_ENV}/radic-<robot>.ckpt when {CHECKPOINT_ENV} is set, else none)",
+    )
+    c.add_argument(
+        "--checkpoint-period",
+        type=float,
+        default=0.5,
+        metavar="S",
+        help="checkpoint the pose at most this often [s sim time]; goal-memory changes "
+        "are checkpointed at once (default: %(default)s)",
+    )
     add_bus_args(p)
     return p
 
@@ -405,6 +641,8 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
     nav: dict[str, Any] = {}
     params: dict[str, Any] = {}
     start = (0.0, 0.0, 0.0)
+    bounds: tuple[float, float, float, float] | None = None
+    scenario: dict[str, Any] | None = None
     if args.scenario:
         from sim.scenario import load_scenario, parse_set_args
 
@@ -414,6 +652,8 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
             raise ValueError(f"scenario {sc.path}: no robot with id {args.robot!r}")
         start = robot.start
         params = robot.params.to_dict()
+        bounds = sc.world.bounds
+        scenario = sc.to_dict()
         task = sc.task
         nav.update(
             speed=task.speed,
@@ -460,19 +700,48 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
     if "floating_epsilon" not in nav and eps >= cfg.floating_epsilon:
         nav["floating_epsilon"] = 2.0 * eps  # keep eps' > eps for large eps
     nav_config = replace(cfg, **nav)
+    geometry = WheelGeometry.from_params(params)
+    start_pose = (float(start[0]), float(start[1]), float(start[2]))
+    checkpoint = None
+    path = checkpoint_path(args.checkpoint, args.robot)
+    if path is not None:
+        # a checkpoint resumes only under the same scenario and configuration
+        fp = fingerprint(
+            {
+                "scenario": scenario,
+                "start": start_pose,
+                "geometry": geometry.to_dict(),
+                "nav": nav_config.to_dict(),
+            }
+        )
+        checkpoint = CheckpointFile(path, robot=args.robot, fingerprint=fp)
     return {
         "robot": args.robot,
         "nav_config": nav_config,
-        "geometry": WheelGeometry.from_params(params),
-        "start_pose": (float(start[0]), float(start[1]), float(start[2])),
+        "geometry": geometry,
+        "start_pose": start_pose,
         "node_config": NodeConfig(
             silence_timeout=args.silence_timeout,
             status_period=args.status_period,
             sensor_period=args.sensor_period,
             field_falloff=args.field_falloff,
+            checkpoint_period=args.checkpoint_period,
         ),
         "field_points": tuple(args.field),
+        "bounds": bounds,
+        "checkpoint": checkpoint,
     }
+
+
+def checkpoint_path(flag: str | None, robot: str) -> Path | None:
+    """The checkpoint file: ``--checkpoint``, else ``$RADIC_CHECKPOINT_DIR/radic-<robot>.ckpt``
+    when the variable is set (and not empty), else None (no checkpoint)."""
+    if flag:
+        return Path(flag)
+    folder = os.environ.get(CHECKPOINT_ENV)
+    if folder:
+        return Path(folder) / f"radic-{robot}.ckpt"
+    return None
 
 
 # --- process -------------------------------------------------------------------------
@@ -485,12 +754,25 @@ def node_spec(node: RadicNode) -> NodeSpec:
     async def start(bus: Bus) -> Out:
         node.listening = bus.matched
         log.info(
-            "ready: robot %s, start %s, %s",
+            "ready: robot %s, start %s, checkpoint %s, %s",
             r,
             node.nav.adapter.start_pose,
+            node.checkpoint.path if node.checkpoint is not None else "none",
             node.nav.config.to_dict(),
         )
         return []
+
+    def stop() -> None:
+        ck = node.checkpoint
+        log.info(
+            "stopping after %d commands, %d stops%s",
+            node.commands,
+            node.stops,
+            ""
+            if ck is None
+            else f"; {ck.writes} checkpoints written, {ck.write_errors} failed, "
+            f"{ck.load_errors} refused",
+        )
 
     return NodeSpec(
         name="radic",
@@ -515,7 +797,7 @@ def node_spec(node: RadicNode) -> NodeSpec:
         safe=node.stop,
         inline=True,
         start=start,
-        stop=lambda: log.info("stopping after %d commands, %d stops", node.commands, node.stops),
+        stop=stop,
     )
 
 

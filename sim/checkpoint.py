@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
+from protocol.durable import write_atomic
 from sim.simulation import Simulation
 
 VERSION = 1
@@ -131,13 +131,12 @@ def _robot(r: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def write_atomic(path: Path, data: dict[str, Any]) -> None:
-    """Write ``data`` as JSON to ``path`` atomically: a reader (a restarted process) sees the
-    old file or the new one, never half of one. No fsync: the page cache outlives a killed
-    process, and the simulated world does not outlive the machine."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data))
-    os.replace(tmp, path)
+def write(path: Path, data: dict[str, Any]) -> None:
+    """Write ``data`` as JSON to ``path`` atomically (:func:`protocol.durable.write_atomic`):
+    a restarted simulator sees the old file or the new one, never half of one. No fsync:
+    the page cache outlives a killed process, and the simulated world does not outlive the
+    machine."""
+    write_atomic(path, json.dumps(data), fsync=False)
 
 
 def read(path: Path) -> Any:

@@ -28,6 +28,7 @@ from typing import Any
 
 from protocol import keys
 from protocol.bus import Bus, Latest, RateLimitedLog
+from protocol.durable import CHECKPOINT_ENV
 from protocol.messages import Clock, CmdVel, Encoders, Scan, Sonar, Truth, World
 from protocol.node import (
     Input,
@@ -48,7 +49,6 @@ from sim.simulation import Rates, Simulation
 from sim.world import DT
 
 COMPONENT = "sim"
-CHECKPOINT_ENV = "RADIC_CHECKPOINT_DIR"
 REPORT_INTERVAL = 5.0  # wall seconds between real-time-factor checks
 MAX_BATCH = 10  # physics steps between yields to the event loop
 
@@ -149,7 +149,7 @@ class SimNode:
             return
         self._ckpt_t = self.sim.t
         try:
-            ckpt.write_atomic(self.checkpoint, ckpt.snapshot(self.sim))
+            ckpt.write(self.checkpoint, ckpt.snapshot(self.sim))
         except OSError as exc:
             self.checkpoint_errors += 1
             self._warn.warn("checkpoint", f"cannot write the checkpoint {self.checkpoint}: {exc}")

@@ -52,14 +52,14 @@ from components.baseline.core import BaselineCore, map_with_walls
 from components.baseline.mcl import MCLConfig
 from components.baseline.navigator import NavigatorConfig, RobotConfig
 from components.grid import OccupancyGrid
-from components.planner.checkpoint import (
+from protocol import keys
+from protocol.bus import Bus, Fifo, Latest, RateLimitedLog
+from protocol.durable import (
     CheckpointError,
     CheckpointFile,
     checkpoint_file,
     fingerprint,
 )
-from protocol import keys
-from protocol.bus import Bus, Fifo, Latest, RateLimitedLog
 from protocol.messages import CmdVel, Encoders, Goal, Message, Plan, Pose, RadicEvent, Scan
 from protocol.node import Input, NodeSpec, Out, Output, add_bus_args, run_spec, serve
 

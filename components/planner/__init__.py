@@ -1,4 +1,3 @@
 """The deliberative layer (§4.4, in the role of ThoughtTreasure): ``astar`` (8-connected A*),
 ``core`` (:class:`~components.planner.core.GridPlanner`: map, places, typed errors),
-``checkpoint`` (the atomic JSON state file a restarted process resumes from) and ``node``
-(``python -m components.planner``, and its ``goto`` subcommand)."""
+``node`` (``python -m components.planner``, and its ``goto`` subcommand)."""

@@ -38,7 +38,7 @@ nor after the status showed another plan running (ours was replaced, or waits be
 
 **A planner that comes back.** With ``RADIC_CHECKPOINT_DIR`` set (the launcher sets it for
 every child), the planner keeps ``planner-<robot>.ckpt`` there (atomic JSON, see
-:mod:`components.planner.checkpoint`): its task, the last plan id it issued, whether that
+:mod:`protocol.durable`): its task, the last plan id it issued, whether that
 plan ended, the points reached. A restarted planner restores them, so it knows its goal
 (the launcher publishes it once), issues only larger plan ids, and sends nothing while the
 navigator executes its plan: only the resend above, if the navigator shows no plan. A
@@ -68,12 +68,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from components.planner.checkpoint import (
-    CheckpointError,
-    CheckpointFile,
-    checkpoint_file,
-    fingerprint,
-)
 from components.planner.core import (
     GoalSpec,
     GridPlanner,
@@ -84,6 +78,12 @@ from components.planner.core import (
 )
 from protocol import keys
 from protocol.bus import Bus, Fifo, Latest, RateLimitedLog
+from protocol.durable import (
+    CheckpointError,
+    CheckpointFile,
+    checkpoint_file,
+    fingerprint,
+)
 from protocol.messages import Clock, Goal, Plan, PlannerEvent, Pose, RadicEvent, RadicStatus
 from protocol.node import Input, NodeSpec, Out, Output, add_bus_args, run_node, run_spec, serve
 

@@ -195,3 +195,14 @@ def test_a_strangers_plan_is_not_followed_unless_the_navigator_executes_it() -> 
     assert p.plan_id == 1
     p.on_status(RadicStatus(t=0.3, plan_id=5, active=0, remaining=1, reached=0, skipped=0))
     assert p.plan_id == 5 and p.points == ((3.0, 0.0),)
+
+
+def test_a_spoofed_clock_cannot_move_the_referees_sim_time() -> None:
+    p = Progress()
+    assert p.on_clock(10.0, wall=100.0, rtf=2.0)
+    assert not p.on_clock(1e300, wall=100.1, rtf=2.0)  # no simulator gets there in 0.1 s
+    assert not p.on_clock(-1e9, wall=100.2, rtf=2.0)
+    assert p.t_sim == 10.0 and p.clock_refused == 2
+    assert p.on_clock(10.75, wall=100.3, rtf=2.0)  # 0.3 s of wall at rtf 2, with slack
+    assert p.on_clock(10.6, wall=100.4, rtf=2.0)  # a restarted simulator rewinds a little
+    assert p.t_sim == 10.6

@@ -7,6 +7,7 @@ Real processes throughout: run_all.py with its components, and small probes buil
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -38,6 +39,31 @@ def test_kill_9_of_the_launcher_leaves_no_process_alive_2_s_later(tmp_path: Path
     assert out["processes"] >= 3
     assert out["orphans"] == 0, f"alive {ORPHAN_LIMIT} s after kill -9 of the launcher"
     assert out["gone_s"] <= ORPHAN_LIMIT
+
+
+def test_a_swapped_foreign_command_dies_with_the_launcher_too(tmp_path: Path) -> None:
+    """A component that is not built on protocol.node (here ``sleep``) gets the
+    parent-death signal from the launcher (setpriv), so kill -9 leaves it no orphan."""
+    import shutil
+
+    if shutil.which("setpriv") is None:
+        pytest.skip("needs util-linux's setpriv")
+    from experiments.faults import Run, descendants
+
+    launch = tmp_path / "launch.toml"
+    launch.write_text('[[component]]\nname = "sleeper"\ncommand = "sleep 1000"\nalive = false\n')
+    run = Run(tmp_path / "run_all.log", ("--launch", str(launch))).start()
+    left: set[int] = set()
+    try:
+        run.wait_for("alive: sleeper")
+        procs = descendants(run.pid)
+        assert procs, run.text()
+        os.kill(run.pid, signal.SIGKILL)
+        _, left = wait_dead(procs, ORPHAN_LIMIT)
+        assert not left, f"alive {ORPHAN_LIMIT} s after kill -9 of the launcher: {sorted(left)}"
+    finally:
+        run.stop()
+        kill_left(left)
 
 
 # --- the node's side: probes on run_node ----------------------------------------------------

@@ -111,7 +111,27 @@ def test_implausible_readings_are_refused_and_counted():
     dr.update(0.0, 0, 0)
     good = dr.update(0.1, 100, 100)
     assert dr.update(0.2, 2**62, 2**62) == good  # a counter glitch
-    assert dr.update(0.05, 200, 200) == good  # time going back
+    assert dr.update(-5.0, 200, 200) == good  # time going back (more than max_rewind)
     assert dr.rejected == 2 and "time went back" in dr.last_rejection
     after = dr.update(0.3, 300, 300)  # the next sane reading continues from the last good one
     assert after.x == pytest.approx(good.x * 3)
+
+
+def test_a_simulator_rewind_rolls_the_pose_back():
+    # A restarted simulator resumes 0.25 s back: clock and counts step back together.
+    dr = DeadReckoning(geometry=GEOM)
+    dr.update(0.0, 0, 0)
+    for k in range(1, 11):
+        dr.update(0.1 * k, 100 * k, 120 * k)  # an arc
+    at_075 = DeadReckoning(geometry=GEOM)
+    at_075.update(0.0, 0, 0)
+    for k in range(1, 8):
+        at_075.update(0.1 * k, 100 * k, 120 * k)
+    before = dr.pose
+    p = dr.update(0.7, 700, 840)  # the simulator is back at t = 0.7
+    truth = at_075.pose
+    assert dr.rejected == 0 and p.t == 0.7
+    assert p.theta == pytest.approx(truth.theta)  # the heading is exact
+    # the position to within a tenth of the rewound travel (one chord for three arcs)
+    rewound = math.hypot(before.x - truth.x, before.y - truth.y)
+    assert math.hypot(p.x - truth.x, p.y - truth.y) < 0.1 * rewound

@@ -134,7 +134,9 @@ async def test_rejected_plans_name_the_reason_and_keep_current():
         ]
         assert "max_plan_points" in ev[0].reason and "max_plan_points" in ev[1].reason
         assert "points" in ev[2].reason and "finite" in ev[2].reason
-        assert "not valid msgpack" in ev[3].reason and ev[3].t == pytest.approx(0.3)
+        # stamped with the newest sim time of the simulator's and reactive layer's streams
+        # (the reactive command's 0.1 s): a plan's stamp is its sender's clock
+        assert "not valid msgpack" in ev[3].reason and ev[3].t == pytest.approx(0.1)
         assert h.radic_bus.invalid == 2
         await h.send(keys.reactive_cmd_vel(R), CmdVel(t=0.4, v=0.3, w=0.0))
         assert h.node.nav.status()["plan_id"] == 1 and h.node.nav.status()["active"] == 0

@@ -10,8 +10,8 @@ import math
 import pytest
 
 from components.baseline.node import BaselineNode, build_core, build_parser
-from components.planner.checkpoint import CheckpointFile
 from protocol import keys
+from protocol.durable import CheckpointFile
 from protocol.messages import Encoders, Plan, RadicEvent, Scan
 from sim.scenario import load_scenario
 from sim.simulation import Simulation
@@ -194,7 +194,7 @@ def test_an_unreadable_checkpoint_is_named_and_ignored(tmp_path, caplog):
 
 def test_the_process_keeps_its_checkpoint_where_the_launcher_says(tmp_path, monkeypatch):
     from components.baseline.node import node_from_args, prepare
-    from components.planner.checkpoint import CHECKPOINT_ENV
+    from protocol.durable import CHECKPOINT_ENV
 
     monkeypatch.delenv(CHECKPOINT_ENV, raising=False)
     scenario, core = prepare(ARGS)

@@ -9,10 +9,10 @@ import os
 
 import pytest
 
-from components.planner.checkpoint import CHECKPOINT_ENV, CheckpointFile, checkpoint_file
 from components.planner.node import PlannerNode, build_parser, configure, main
 from protocol import keys
 from protocol.bus import Fifo, MemoryBus, MemoryNetwork
+from protocol.durable import CHECKPOINT_ENV, CheckpointFile, checkpoint_file
 from protocol.messages import Goal, Plan, Pose, RadicEvent, RadicStatus
 from sim.scenario import load_scenario
 

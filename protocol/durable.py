@@ -1,4 +1,4 @@
-"""A small durable JSON state file: atomic writes, reads that name the file on error.
+"""Durable state of a component process: atomic writes, reads that name the file on error.
 
 A process restarted by its launcher (``kill -9``, then a new one) reads back what it had
 decided, so it neither repeats nor forgets it. ``RADIC_CHECKPOINT_DIR`` (set by
@@ -22,7 +22,14 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["CHECKPOINT_ENV", "CheckpointError", "CheckpointFile", "checkpoint_file", "fingerprint"]
+__all__ = [
+    "CHECKPOINT_ENV",
+    "CheckpointError",
+    "CheckpointFile",
+    "checkpoint_file",
+    "fingerprint",
+    "write_atomic",
+]
 
 CHECKPOINT_ENV = "RADIC_CHECKPOINT_DIR"
 """Environment variable naming the directory of the components' checkpoint files."""
@@ -65,29 +72,41 @@ class CheckpointFile:
 
     def save(self, state: Mapping[str, Any]) -> None:
         """Write ``state`` atomically (temp file, fsync, ``os.replace``); OSError on failure."""
-        directory = self.path.parent
-        directory.mkdir(parents=True, exist_ok=True)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         # allow_nan=False: a NaN would make a file json.loads reads back but nobody else can.
-        text = json.dumps(state, allow_nan=False, separators=(",", ":"))
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{self.path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(text)
+        write_atomic(self.path, json.dumps(state, allow_nan=False, separators=(",", ":")))
+        self.saves += 1
+
+
+def write_atomic(path: str | os.PathLike[str], data: bytes | str, *, fsync: bool = True) -> None:
+    """Replace ``path`` by ``data`` atomically: a reader sees the old contents or the new
+    ones, never a part (a temporary file in the same directory, then ``os.replace``). With
+    ``fsync`` the data and the rename are also synced to disk (they survive a power cut, not
+    only a killed process, whose writes the page cache keeps). On failure the old file is
+    untouched and OSError raises."""
+    path = Path(path)
+    raw = data.encode() if isinstance(data, str) else data
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(raw)
+            if fsync:
                 fh.flush()
                 os.fsync(fh.fileno())
-            os.replace(tmp, self.path)
-        except BaseException:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-            raise
-        # The rename itself is durable only once the directory is synced.
+        os.replace(tmp, path)
+    except BaseException:
         with contextlib.suppress(OSError):
-            dfd = os.open(directory, os.O_RDONLY)
+            os.unlink(tmp)
+        raise
+    if fsync:
+        # the rename itself is durable only once the directory is synced (where a
+        # directory cannot be opened, the rename is still atomic)
+        with contextlib.suppress(OSError):
+            dfd = os.open(path.parent, os.O_RDONLY)
             try:
                 os.fsync(dfd)
             finally:
                 os.close(dfd)
-        self.saves += 1
 
 
 def fingerprint(*parts: Any) -> str:
