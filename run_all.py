@@ -185,6 +185,8 @@ def resolve(args: argparse.Namespace) -> tuple[Options, Any]:
         raise LaunchError(f"--robot: {exc}") from None
     if args.record is not None and (args.record.is_dir() or args.record.name in ("", ".", "..")):
         raise LaunchError(f"--record {args.record}: expected a file name, got a directory")
+    if args.secure and args.connect:
+        raise LaunchError("--secure makes the run's own router: it cannot be used with --connect")
     ckpt = args.checkpoint_dir
     if ckpt is not None and ckpt.exists() and not ckpt.is_dir():
         raise LaunchError(f"--checkpoint-dir {args.checkpoint_dir}: not a directory")

@@ -268,6 +268,8 @@ def test_bad_arguments_are_clear_errors() -> None:
     assert result.returncode == 2 and "--record" in result.stderr and "directory" in result.stderr
     result = run_quick(["--mode", "reactive", "--swap", "reactive={python.x} {bus}"])
     assert result.returncode == 2 and "bad placeholder" in result.stderr
+    result = run_quick(["--mode", "reactive", "--secure", "--connect", "tcp/127.0.0.1:1"])
+    assert result.returncode == 2 and "--secure" in result.stderr and "--connect" in result.stderr
 
 
 def test_launch_file_that_is_not_utf8_is_a_clear_error(tmp_path: Path) -> None:
