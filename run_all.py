@@ -259,16 +259,12 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         launcher.open_router()
-    except BusError as exc:
-        print(f"run_all: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    try:
         return asyncio.run(launcher.run())
     except BusError as exc:
         print(f"run_all: error: {exc}", file=sys.stderr)
-        if launcher.router is not None:
-            launcher.router.close()
         return EXIT_BAD_INPUT
+    finally:
+        launcher.cleanup()
 
 
 if __name__ == "__main__":

@@ -194,9 +194,17 @@ class Launcher:
         from protocol.router import open_router
 
         listen = [self.ctx.connect, *self.opts.listen]
-        self.router = (
-            open_router(listen, secure=self.secure) if self.secure else open_router(listen)
-        )
+        self.router = open_router(listen, secure=self.secure)
+
+    def cleanup(self) -> None:
+        """Close the hosted router and remove the run's directory (checkpoints, unless
+        ``--checkpoint-dir`` keeps them elsewhere, and credentials); idempotent."""
+        if self.router is not None:
+            self.router.close()
+            self.router = None
+        if self.run_dir is not None:
+            shutil.rmtree(self.run_dir, ignore_errors=True)
+            self.run_dir = None
 
     def _open_bus(self) -> ZenohBus:
         creds = self.secure.launcher_credentials() if self.secure is not None else None
@@ -251,10 +259,7 @@ class Launcher:
             self._write_record(summary)
         if self.bus is not None:
             await self.bus.aclose()
-        if self.router is not None:
-            self.router.close()
-        if self.run_dir is not None:
-            shutil.rmtree(self.run_dir, ignore_errors=True)
+        self.cleanup()
         if self.opts.json:
             print(json.dumps(summary), flush=True)
         else:
