@@ -59,7 +59,7 @@ Point = tuple[float, float]
 Polygon = tuple[Point, ...]
 Bounds = tuple[float, float, float, float]
 
-__all__ = ["MAX_CELLS", "GridError", "OccupancyGrid", "polygons_of_world"]
+__all__ = ["MAX_CELLS", "GridError", "OccupancyGrid", "dilate", "polygons_of_world"]
 
 MAX_CELLS = 25_000_000
 """Most cells a rasterised grid may have (25 M bools is 25 MB, and the planner and the
@@ -281,7 +281,7 @@ class OccupancyGrid:
                 _bounds=self._bounds,
                 _polygons=self._polygons,
             )
-        occ = _dilate(self.occupied, radius / self.resolution)
+        occ = dilate(self.occupied, radius / self.resolution)
         return OccupancyGrid(
             occupied=occ,
             resolution=self.resolution,
@@ -427,7 +427,7 @@ def _rasterise(
     return occ
 
 
-def _dilate(occ: np.ndarray, r_cells: float) -> np.ndarray:
+def dilate(occ: np.ndarray, r_cells: float) -> np.ndarray:
     """Dilate by a disc of radius ``r_cells`` (cell-centre distance), row runs + cumsum."""
     if r_cells <= 0:
         return occ.copy()

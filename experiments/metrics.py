@@ -57,14 +57,30 @@ def points_reached_in_order(
 ) -> int:
     """How many plan points the trajectory passed within ``epsilon`` [m] of, in order.
 
-    This is the ground-truth referee: point i counts only after points 0..i-1 have.
+    This is the ground-truth referee: point i counts only after points 0..i-1 have. The
+    robot moves between the samples (10 Hz: 2 cm apart at 0.2 m/s), so a point's
+    distance is taken to the segment between two successive samples, not only to the
+    samples: a robot passing 0.149 m from a point between two samples 0.151 m from it
+    passed within 0.15 m.
     """
     pts = np.asarray(xy, dtype=float).reshape(-1, 2)
-    k = 0
-    for p in pts:
-        while k < len(points) and math.dist(p, points[k]) < epsilon:
+    k, n = 0, len(points)
+    if pts.shape[0] == 0:
+        return 0
+    segments = zip(pts, pts[1:], strict=False) if pts.shape[0] > 1 else [(pts[0], pts[0])]
+    for a, b in segments:
+        while k < n and _segment_distance(points[k], a, b) < epsilon:
             k += 1
     return k
+
+
+def _segment_distance(p: Point, a: np.ndarray, b: np.ndarray) -> float:
+    """Distance [m] from point p to the segment a-b."""
+    ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
+    dx, dy = bx - ax, by - ay
+    n2 = dx * dx + dy * dy
+    u = 0.0 if n2 <= 0.0 else max(0.0, min(1.0, ((p[0] - ax) * dx + (p[1] - ay) * dy) / n2))
+    return math.hypot(p[0] - ax - u * dx, p[1] - ay - u * dy)
 
 
 def cpu_percent(cpu_seconds: float, sim_seconds: float) -> float:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import socket
 import subprocess
@@ -61,7 +62,9 @@ def run_one(spec: RunSpec, *, log: TextIO, timeout: float = 900.0) -> dict[str, 
     """Run one condition and seed; returns its record (with ``summary``) or an error record."""
     argv = command(spec)
     started = time.monotonic()
-    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=log, text=True)
+    # each run's folder (per-component logs, summary) beside its record, not in ./runs
+    env = {**os.environ, "RADIC_RUNS_DIR": str(spec.record.parent / "logs")}
+    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=log, text=True, env=env)
     try:
         out, _ = proc.communicate(timeout=timeout)
         code: int | None = proc.returncode

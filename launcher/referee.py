@@ -54,6 +54,10 @@ class Progress:
     has_goal: bool = False
     """Whether the task is a goal (a place or x, y) rather than points or nothing."""
     reached: set[int] = field(default_factory=set)
+    moved: set[int] = field(default_factory=set)
+    """Those of ``reached`` the navigator reached only after moving them clear of an
+    obstacle (``moved`` events): the point reached is not the plan's, so the summary
+    names them (``moved``), and the ground truth (``truth_reached``) may not count them."""
     skipped: set[int] = field(default_factory=set)
     done: bool = False
     status: RadicStatus | None = None
@@ -139,6 +143,7 @@ class Progress:
         if plan_id != self.plan_id:
             self.plan_id = plan_id
             self.reached.clear()
+            self.moved.clear()
             self.skipped.clear()
         if plan_id in self.seen:
             self.points = self.seen[plan_id]
@@ -192,6 +197,9 @@ class Progress:
             return
         if msg.kind == "reached" and msg.index is not None:
             self.reached.add(msg.index)
+        elif msg.kind == "moved" and msg.index is not None:
+            self.reached.add(msg.index)
+            self.moved.add(msg.index)
         elif msg.kind == "skipped" and msg.index is not None:
             self.skipped.add(msg.index)
         elif msg.kind == "done":
@@ -242,6 +250,7 @@ class Progress:
             "ok": bool(ok),
             "mode": mode,
             "reached": reached,
+            "moved": len(self.moved),
             "skipped": len(self.skipped),
             "total": total,
             "sim_time_s": round(max(0.0, end - start), 3),

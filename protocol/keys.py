@@ -105,6 +105,21 @@ def radic_events(robot: str = DEFAULT_ROBOT) -> str:
     return _robot(robot, "radic/events")
 
 
+def radic_obstacles(robot: str = DEFAULT_ROBOT) -> str:
+    """``robot/<id>/radic/obstacles``: obstacles RADIC has sensed (Fig. 3-C map-making)."""
+    return _robot(robot, "radic/obstacles")
+
+
+def radic_landmarks(robot: str = DEFAULT_ROBOT) -> str:
+    """``robot/<id>/radic/landmarks``: landmarks RADIC tracks robot-centrically (Fig. 3-E)."""
+    return _robot(robot, "radic/landmarks")
+
+
+def localizer_pose(robot: str = DEFAULT_ROBOT) -> str:
+    """``robot/<id>/localizer/pose``: a localizer's map-frame pose estimate."""
+    return _robot(robot, "localizer/pose")
+
+
 def compass(robot: str = DEFAULT_ROBOT) -> str:
     """``robot/<id>/radic/compass``: RADIC's compass virtual sensor (heading)."""
     return _robot(robot, "radic/compass")

@@ -465,7 +465,16 @@ def message(cls: type[M]) -> type[M]:
 Point = tuple[float, float]
 Polygon = tuple[Point, ...]
 
-EVENT_KINDS = ("reached", "skipped", "done", "rejected", "superseded", "cancelled")
+EVENT_KINDS = (
+    "reached",
+    "moved",
+    "skipped",
+    "stalled",
+    "done",
+    "rejected",
+    "superseded",
+    "cancelled",
+)
 
 
 @message
@@ -603,9 +612,12 @@ class RadicStatus(Message):
 
 @message
 class RadicEvent(Message):
-    """A progress event: ``kind`` is reached or skipped (``index`` a plan index), or one of
-    the terminal kinds done, superseded, cancelled (an accepted plan's end) or rejected
-    (a refused plan)."""
+    """A progress event about plan point ``index``: ``reached`` (within epsilon of it),
+    ``moved`` (the point was moved clear of a sensed obstacle and the moved point was
+    reached; ``x``, ``y`` [m, map frame] is that point), ``skipped`` (timed out),
+    ``stalled`` (no progress towards it for a while; ``x``, ``y`` the robot's position);
+    or one of the terminal kinds done, superseded, cancelled (an accepted plan's end) or
+    rejected (a refused plan)."""
 
     __reliable__ = True
 
@@ -614,6 +626,23 @@ class RadicEvent(Message):
     kind: str = field(metadata={"choices": EVENT_KINDS})
     index: int | None = None
     reason: str = ""
+    x: float | None = None
+    y: float | None = None
+
+
+@message
+class Obstacles(Message):
+    """Obstacle ``points`` [[x, y], ...] [m] a component has sensed, in ``frame`` (``map``):
+    RADIC's map-making stream (Fig. 3-C). Each message carries the points newly sensed
+    since the last one (cells of ``resolution`` [m]); a deliberative layer adds them to its
+    map."""
+
+    __reliable__ = True
+
+    t: float
+    points: tuple[Point, ...]
+    frame: str = field(default="map", metadata={"choices": ("map",)})
+    resolution: float = field(default=0.1, metadata={"above": 0.0})
 
 
 @message
@@ -686,6 +715,7 @@ __all__ = [
     "FieldStrength",
     "Goal",
     "Message",
+    "Obstacles",
     "Plan",
     "PlannerEvent",
     "Pose",

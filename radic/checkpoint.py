@@ -83,6 +83,8 @@ GOAL_FIELDS = (
     "sx",
     "sy",
     "activated_t",
+    "best_d",
+    "best_t",
 )
 """Columns of a goal record (see :class:`GoalRecord`)."""
 
@@ -145,7 +147,9 @@ class GoalRecord:
     """An ordered goal in M (see :class:`radic.navigation.NavPoint`): ``kind``, plan id
     and index, odom-frame position (x, y) [m], speed [m/s], type-2 distance f [m] and
     ``placed``, distance ``moved`` [m] clear of obstacles, the segment start (sx, sy)
-    [m, odom] when ``seg``, and ``activated_t`` [s, RADIC's clock] or None."""
+    [m, odom] when ``seg``, ``activated_t`` [s, RADIC's clock] or None, and the
+    progress monitor's best distance ``best_d`` [m] and its time ``best_t`` [s, RADIC's
+    clock] (None: not monitored yet)."""
 
     kind: str
     plan_id: int
@@ -160,6 +164,8 @@ class GoalRecord:
     sx: float = 0.0
     sy: float = 0.0
     activated_t: float | None = None
+    best_d: float | None = None
+    best_t: float | None = None
 
 
 @dataclass(frozen=True)
@@ -388,6 +394,7 @@ def _read_goal(data: Any, where: str) -> GoalRecord:
     if kind not in GOAL_KINDS:
         raise CheckpointError(f"{where}.kind", f"{kind!r} is not one of {list(GOAL_KINDS)}")
     act = v["activated_t"]
+    best_d, best_t = v["best_d"], v["best_t"]
     return GoalRecord(
         kind=kind,
         plan_id=_int(v["plan_id"], f"{where}.plan_id"),
@@ -402,6 +409,8 @@ def _read_goal(data: Any, where: str) -> GoalRecord:
         sx=_float(v["sx"], f"{where}.sx"),
         sy=_float(v["sy"], f"{where}.sy"),
         activated_t=None if act is None else _float(act, f"{where}.activated_t"),
+        best_d=None if best_d is None else _float(best_d, f"{where}.best_d", 0.0),
+        best_t=None if best_t is None else _float(best_t, f"{where}.best_t"),
     )
 
 

@@ -100,6 +100,28 @@ inside). Its ``reached`` event then says "within (moved X m clear of an obstacle
 The ground-truth referee of run_all (``truth_reached``, within eps of the planner's
 own points) cannot count such a point.
 
+**Progress monitoring** (§3 names it as a job of updateGoal). The active plan goal
+keeps its best distance and when it was achieved; when it has come no closer by
+``stall_progress`` (0.2 m) for ``stall_time`` (15 s of RADIC's clock) the navigator
+emits ``stalled`` (with the robot's map-frame position), again every further
+``stall_time`` while it stays so. RADIC itself changes nothing: the deliberative layer
+decides (the planner plans again round what RADIC has mapped, see
+:mod:`radic.mapping`); a goal timeout, when configured, still skips the point.
+
+**Reached means reached.** A plan point's condition is within(epsilon - reach_margin)
+(0.15 - 0.03 m): the pose is an estimate, and a robot that turns to the next point the
+moment the estimate comes within epsilon passes the point at epsilon, so the ground
+truth judges it a coin toss (on the generated clutter worlds, odometry error off,
+1 point in 8 was 0.151 m away in truth at epsilon 0.15 m). A point reached after it was
+moved clear of an obstacle (below) is reported as ``moved``, with the point actually
+reached, never as a plain ``reached``.
+
+**update_state from a localizer.** When a localizer runs (the node's ``--localizer``),
+its map-frame fixes re-anchor dead reckoning (:meth:`NavigationRadic.on_localizer`):
+the pose of S-change, the pose query and map-making are then the dead-reckoned pose
+corrected by the last fix, so they follow the localizer while it is fresh and go on by
+dead reckoning from its last fix when it is stale or silent.
+
 **Floating points** (§4.3.3): eps' = 0.2 m (eps = 0.15 m), c = 0.15 m, so f(s) = 0.35 m
 at 0.2 m/s; type-2 points off. "Allow the robot to stay on its planned trajectory
 between plan points": with floating points on, every goal of the expanded sequence
@@ -140,6 +162,7 @@ from __future__ import annotations
 import functools
 import math
 import numbers
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any, NamedTuple
@@ -219,6 +242,11 @@ _UNITS = {
     "avoid_past_decay": "s",
     "avoid_past_radius": "m",
     "bounds_margin": "m",
+    "reach_margin": "m",
+    "stall_time": "s",
+    "stall_progress": "m",
+    "localizer_max_age": "s",
+    "localizer_max_jump": "m",
 }
 
 
@@ -257,6 +285,15 @@ class NavConfig:
     current one instead of replacing it. max_plan_points: larger plans are rejected.
     bounds_margin [m]: when the world's bounds are known, a plan with a point farther
     than this outside them is rejected.
+    reach_margin [m]: a plan point's condition is within(epsilon - reach_margin), the
+    margin at most half epsilon (see :attr:`reach_epsilon`).
+    stall_time [s sim time] or None: progress monitoring in update_goal (§3): a ``stalled``
+    event when the active plan goal has come no closer by stall_progress [m] for this
+    long (None = off).
+    localizer_max_age [s sim time]: a localizer fix older than this (against the update
+    it would correct) is not used; localizer_max_jump [m]: a fix farther than this from
+    the current estimate is taken only once the next fix agrees with it (see
+    :meth:`NavigationRadic.on_localizer`).
     """
 
     epsilon: float = 0.15
@@ -296,6 +333,11 @@ class NavConfig:
     append_plans: bool = False
     max_plan_points: int = 100_000
     bounds_margin: float = 1.0
+    reach_margin: float = 0.03
+    stall_time: float | None = 15.0
+    stall_progress: float = 0.2
+    localizer_max_age: float = 1.0
+    localizer_max_jump: float = 1.0
 
     def __post_init__(self) -> None:
         """Reject every value with which the handler would raise or compute NaN/inf (or
@@ -352,6 +394,11 @@ class NavConfig:
             "must be greater than 0 s, or None (no timeout)",
         )
         self._check(
+            self.stall_time is None or self.stall_time > 0,
+            "stall_time",
+            "must be greater than 0 s, or None (no progress monitoring)",
+        )
+        self._check(
             self.guard_slow > self.guard_stop,
             "guard_slow",
             f"must be greater than {self._show('guard_stop')}",
@@ -381,6 +428,17 @@ class NavConfig:
             "goal_max_move",
             f"must be at most {NAV_MAX_REACH:g} m",
         )
+
+    @property
+    def reach_epsilon(self) -> float:
+        """The radius [m] of a plan point's within(): ``epsilon - reach_margin`` (the
+        margin at most half epsilon). The pose
+        is an estimate (dead reckoning, or a localizer's fix) with an error of its own, and
+        a robot that leaves a point the moment the estimate comes within epsilon passes it
+        at epsilon: the margin makes "reached" mean reached within epsilon in truth, not
+        at its edge (measured on the generated clutter worlds, odometry error off: 1 plan
+        point in 8 judged 0.151 m away in truth, at epsilon 0.15 m, without it)."""
+        return self.epsilon - min(self.reach_margin, 0.5 * self.epsilon)
 
     def _show(self, name: str) -> str:
         """``name (value unit)``, e.g. ``guard_stop (0.08 m)``."""
@@ -570,6 +628,8 @@ class NavPoint:
     sy: float = 0.0
     srx: float = 0.0
     sry: float = 0.0
+    best_d: float = math.inf
+    best_t: float | None = None
 
 
 class NavAction(NamedTuple):
@@ -590,15 +650,20 @@ class NavAction(NamedTuple):
 
 @dataclass(frozen=True, slots=True)
 class NavEvent:
-    """An event for the node: kind in {"reached", "skipped", "done", "rejected",
-    "superseded", "cancelled"} (the last four and done are terminal: see
-    :meth:`NavigationRadic.submit_plan`)."""
+    """An event for the node: kind in {"reached", "moved", "skipped", "stalled", "done",
+    "rejected", "superseded", "cancelled"} (the last four and done are terminal: see
+    :meth:`NavigationRadic.submit_plan`). ``moved``: the plan point was moved clear of a
+    sensed obstacle and reached there, (x, y) [m, map frame] the point reached;
+    ``stalled``: no progress towards it (see NavConfig.stall_time), (x, y) the robot's
+    position."""
 
     t: float
     plan_id: int
     kind: str
     index: int | None
     reason: str = ""
+    x: float | None = None
+    y: float | None = None
 
 
 @dataclass(slots=True)
@@ -634,6 +699,9 @@ class NavigationAdapter:
         self.changes = 0
         """Counts changes to plan goals update_goal makes (placed, moved clear): with the
         navigator's own, they tell the node when to checkpoint."""
+        self.stalled: list[NavPoint] = []
+        """Plan goals update_goal found stalled since the navigator last took them (see
+        NavConfig.stall_time)."""
         self.pursuing = False
         """Whether a plan is in progress. Avoid-past (§4.3.2) exists to pull the robot out
         of places it keeps revisiting on the way to a goal, so repulsors are laid and act
@@ -661,7 +729,7 @@ class NavigationAdapter:
     def restore_goal(self, value: NavPoint) -> Goal[NavPoint]:
         """A goal for a checkpointed ``value`` with the conditions convert_goal gives
         its kind (B_G is set when the goals are chained)."""
-        eps = self.config.epsilon if value.kind == "plan" else self.config.floating_epsilon
+        eps = self.config.reach_epsilon if value.kind == "plan" else self.config.floating_epsilon
         return Goal(value, self._conditions(eps))
 
     def convert_goal(
@@ -683,7 +751,7 @@ class NavigationAdapter:
         for plan in plans:
             if not plan.points:
                 continue
-            plan_conds = self._conditions(cfg.epsilon)
+            plan_conds = self._conditions(cfg.reach_epsilon)
             float_conds = self._conditions(cfg.floating_epsilon)
             seq = floating_sequence(
                 plan.points,
@@ -798,6 +866,8 @@ class NavigationAdapter:
             dx, dy = p.ox - state.x, p.oy - state.y
             p.rx = c * dx + s * dy
             p.ry = -s * dx + c * dy
+            if goal.active and p.kind != "repulsor" and self.config.stall_time is not None:
+                self._monitor(p, state.t)
             if p.seg:
                 dx, dy = p.sx - state.x, p.sy - state.y
                 p.srx = c * dx + s * dy
@@ -828,6 +898,20 @@ class NavigationAdapter:
                     p.oy = state.y + s * rx + c * ry
                     self.changes += 1
         return p
+
+    def _monitor(self, p: NavPoint, t: float) -> None:
+        """Progress monitoring (§3, updateGoal): the goal is stalled when its distance has
+        not dropped by ``stall_progress`` below its best for ``stall_time`` s; reported
+        once per such period."""
+        cfg = self.config
+        d = math.hypot(p.rx, p.ry)
+        if p.best_t is None or d <= p.best_d - cfg.stall_progress or t < p.best_t:
+            p.best_d, p.best_t = d, t
+            return
+        assert cfg.stall_time is not None
+        if t - p.best_t >= cfg.stall_time:
+            p.best_t = t
+            self.stalled.append(p)
 
     def choose_action(self, goal: Goal[NavPoint], action: NavAction) -> NavAction:
         """Add the goal's vector: attraction for plan/floating points, repulsion for
@@ -1062,6 +1146,28 @@ def guarded_cmd(
 # --- the navigator -----------------------------------------------------------------
 
 
+LOCALIZER_HISTORY = 64
+"""Dead-reckoned poses kept to match a localizer fix's stamp (6.4 s of 10 Hz encoders)."""
+LOCALIZER_MATCH = 0.15
+"""Largest gap [s] between a fix's stamp and the dead-reckoned pose it is matched with."""
+LOCALIZER_AGREE = 0.3
+"""Two successive fixes [m] this close to each other confirm a jump (see on_localizer)."""
+
+
+def _compose(
+    a: tuple[float, float, float], b: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """The rigid motion a ∘ b of two (x [m], y [m], theta [rad]) poses."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]
+
+
+def _invert(a: tuple[float, float, float]) -> tuple[float, float, float]:
+    """The inverse of the rigid motion a (x [m], y [m], theta [rad])."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return -c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2]
+
+
 class NavigationRadic:
     """The navigation RADIC as one pure object: dead reckoning + core + adapter,
     plan validation, events and status. The node feeds it messages' values.
@@ -1114,6 +1220,15 @@ class NavigationRadic:
         self._clock_base = (0.0, 0.0)  # (stamp, clock) [s]: clock = base[1] + (t - base[0])
         self._resume_clock: float | None = None  # the clock to continue from (restore)
         self.clock_jumps = 0  # updates whose stamp went back or jumped too far ahead
+        self.moved = 0  # plan points reached after being moved clear (also in ``reached``)
+        # The localizer's correction of dead reckoning (see on_localizer): corrected =
+        # _fix ∘ raw, both in the odom frame; recent raw poses to match a fix's stamp.
+        self._fix = (0.0, 0.0, 0.0)
+        self._fix_t: float | None = None  # stamp of the last fix taken [s]
+        self._fix_candidate: tuple[float, float, float] | None = None
+        self._odom_hist: deque[OdomPose] = deque(maxlen=LOCALIZER_HISTORY)
+        self.fixes = 0  # localizer fixes taken
+        self.fixes_refused = 0  # too old, unmatched in time, or a jump not yet confirmed
 
     @property
     def changes(self) -> int:
@@ -1158,7 +1273,71 @@ class NavigationRadic:
     # inputs
     def on_encoders(self, t: float, left: int, right: int) -> OdomPose:
         """Feed one cumulative encoder reading (ticks) at sim time t [s]."""
-        return self.odom.update(t, left, right)
+        before = self.odom.pose
+        pose = self.odom.update(t, left, right)
+        if pose is not before:
+            hist = self._odom_hist
+            if hist and pose.t < hist[-1].t:
+                hist.clear()  # the clock went back: old stamps no longer match fixes
+            hist.append(pose)
+        return pose
+
+    def on_localizer(self, t: float, x: float, y: float, theta: float) -> bool:
+        """A localizer's map-frame pose fix (x, y [m], theta [rad]) for sim time t [s]:
+        update_state uses it from now on (True), or it is refused (False, counted).
+
+        The fix re-anchors dead reckoning: with raw the dead-reckoned pose at t (from the
+        last :data:`LOCALIZER_HISTORY` readings, within :data:`LOCALIZER_MATCH` s), the
+        correction C = D ∘ raw⁻¹ (D the fix in the odom frame) applies to every later
+        pose, so between fixes, and once the localizer falls silent or stale, the pose
+        goes on by dead reckoning from the last fix. Refused: a fix older than
+        ``localizer_max_age`` against the newest encoder reading, or with no reading near
+        its stamp; one farther than ``localizer_max_jump`` from the current estimate until
+        a second fix agrees with it (a localizer that converged elsewhere, or a stranger's
+        message: one such fix alone does not move the robot)."""
+        cfg = self.config
+        hist = self._odom_hist
+        if not hist or not all(math.isfinite(v) for v in (t, x, y, theta)):
+            self.fixes_refused += 1
+            return False
+        if hist[-1].t - t > cfg.localizer_max_age or t - hist[-1].t > LOCALIZER_MATCH:
+            self.fixes_refused += 1
+            return False
+        raw = min(hist, key=lambda p: abs(p.t - t))
+        if abs(raw.t - t) > LOCALIZER_MATCH:
+            self.fixes_refused += 1
+            return False
+        ox, oy = self.adapter.map_to_odom(x, y)
+        d = (ox, oy, theta - self.adapter.start_pose[2])
+        fix = _compose(d, _invert((raw.x, raw.y, raw.theta)))
+        now = _compose(self._fix, (raw.x, raw.y, raw.theta))
+        if math.hypot(now[0] - d[0], now[1] - d[1]) > cfg.localizer_max_jump:
+            cand, self._fix_candidate = self._fix_candidate, fix
+            agree = cand is not None and math.hypot(cand[0] - fix[0], cand[1] - fix[1]) <= (
+                LOCALIZER_AGREE
+            )
+            if not agree:
+                self.fixes_refused += 1
+                return False
+        self._fix_candidate = None
+        self._fix = fix
+        self._fix_t = t
+        self.fixes += 1
+        return True
+
+    @property
+    def localized(self) -> bool:
+        """Whether a localizer fix has been taken (the pose is corrected)."""
+        return self._fix_t is not None
+
+    def pose(self) -> OdomPose | None:
+        """The current pose in the odom frame: dead reckoning, corrected by the last
+        localizer fix if any (:meth:`on_localizer`); None before any encoder reading."""
+        raw = self.odom.pose
+        if raw is None or self._fix_t is None:
+            return raw
+        x, y, th = _compose(self._fix, (raw.x, raw.y, raw.theta))
+        return OdomPose(raw.t, x, y, th)
 
     def on_ranges(
         self,
@@ -1338,12 +1517,23 @@ class NavigationRadic:
         self._last_id = plans[-1].plan_id
         return plans, events
 
-    def _count(self, t: float, plan_id: int, kind: str, index: int, reason: str) -> list[NavEvent]:
-        """A plan point of ``plan_id`` ended (``kind`` reached or skipped): its event, and
-        ``done`` when it was the plan's last."""
-        events = [NavEvent(t, plan_id, kind, index, reason)]
+    def _count(
+        self,
+        t: float,
+        plan_id: int,
+        kind: str,
+        index: int,
+        reason: str,
+        xy: tuple[float | None, float | None] = (None, None),
+    ) -> list[NavEvent]:
+        """A plan point of ``plan_id`` ended (``kind`` reached, moved or skipped; ``xy``
+        [m, map frame] the point a moved goal was reached at): its event, and ``done``
+        when it was the plan's last."""
+        events = [NavEvent(t, plan_id, kind, index, reason, *xy)]
         self._changes += 1
-        reached = kind == "reached"
+        reached = kind in ("reached", "moved")
+        if kind == "moved":
+            self.moved += 1
         if reached:
             self.reached += 1
         else:
@@ -1367,7 +1557,7 @@ class NavigationRadic:
             pts, goal_pts, fov = self._fresh_points(t)
         else:
             pts, goal_pts, fov = None, None, (-math.pi, math.pi)
-        sense = NavSense(now, self.odom.pose, pts, goal_pts, fov)
+        sense = NavSense(now, self.pose(), pts, goal_pts, fov)
         self.adapter.pursuing = bool(self._plans)
         if v > self._v_r_max:
             self._v_r_max = v
@@ -1381,9 +1571,26 @@ class NavigationRadic:
                 continue
             kind = "reached" if r.condition.name == "within" else "skipped"
             reason = r.condition.name
+            xy: tuple[float | None, float | None] = (None, None)
             if p.moved > 0.0:
                 reason += f" (moved {p.moved:.2f} m clear of an obstacle)"
-            events += self._count(t, p.plan_id, kind, p.index, reason)
+                if kind == "reached":
+                    # Honest: not the planner's point, but the one actually reached.
+                    kind = "moved"
+                    xy = self.adapter.odom_to_map(p.ox, p.oy, 0.0)[:2]
+            events += self._count(t, p.plan_id, kind, p.index, reason, xy)
+        adapter = self.adapter
+        if adapter.stalled:
+            stalled, adapter.stalled = adapter.stalled, []
+            _, x, y, _ = self.pose_map()
+            for p in stalled:
+                if p.kind != "repulsor" and any(tr.plan_id == p.plan_id for tr in self._plans):
+                    index = p.index + 1 if p.kind in ("outgoing", "outgoing2") else p.index
+                    reason = (
+                        f"no progress of {self.config.stall_progress:g} m towards the goal "
+                        f"for {self.config.stall_time:g} s; {math.hypot(p.rx, p.ry):.2f} m away"
+                    )
+                    events.append(NavEvent(t, p.plan_id, "stalled", index, reason, x, y))
         ratio = v / self._v_r_max if self._v_r_max > 0 else 1.0
         cmd_v, cmd_w = to_cmd(action, self.config, ratio)
         if action.steered and cmd_v > 0.0 and pts is not None:
@@ -1413,6 +1620,8 @@ class NavigationRadic:
                     p.sx,
                     p.sy,
                     p.activated_t,
+                    None if p.best_t is None else p.best_d,
+                    p.best_t,
                 )
             )
         return MemoryState(
@@ -1467,6 +1676,8 @@ class NavigationRadic:
                     seg=r.seg,
                     sx=r.sx,
                     sy=r.sy,
+                    best_d=math.inf if r.best_d is None else r.best_d,
+                    best_t=r.best_t,
                 )
             )
             for r in memory.goals
@@ -1485,8 +1696,9 @@ class NavigationRadic:
 
     # outputs
     def pose_map(self) -> tuple[float, float, float, float]:
-        """(t [s], x [m], y [m], theta [rad]) in the map frame from dead reckoning."""
-        p = self.odom.pose
+        """(t [s], x [m], y [m], theta [rad]) in the map frame: dead reckoning, corrected
+        by the localizer's last fix if any (:meth:`pose`)."""
+        p = self.pose()
         if p is None:
             x0, y0, th0 = self.adapter.start_pose
             return 0.0, x0, y0, wrap_angle(th0)
@@ -1525,7 +1737,19 @@ class NavigationRadic:
         """Fields of a radic_status message (without t): ``plan_id`` (see
         :attr:`plan_id`), ``active`` (its point being pursued), ``remaining`` (see
         :attr:`remaining`); ``reached`` and ``skipped`` count since the last
-        replacement or cancel (with append_plans, over the queue)."""
+        replacement or cancel (with append_plans, over the queue). With no plan under
+        way but one accepted and waiting for its first update, that plan, with all its
+        points remaining."""
+        if not self._plans and self._pending:
+            # Accepted, waiting for its first update: shown, so that nobody takes the
+            # navigator for one holding no plan (a planner would send it again).
+            return {
+                "plan_id": self._pending[0].plan_id,
+                "active": None,
+                "remaining": sum(len(p.points) for p in self._pending),
+                "reached": 0,
+                "skipped": 0,
+            }
         return {
             "plan_id": self.plan_id,
             "active": self.active_index(),

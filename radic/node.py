@@ -12,7 +12,13 @@ when the reactive layer has been silent for more than ``--silence-timeout`` seco
 (every ``--status-period`` s of sim time and after every event); ``radic/events``;
 ``compass`` (every ``--sensor-period``, while anyone subscribes); ``field`` when field points
 are configured (likewise while anyone subscribes).
-Serves ``pose`` queries with the dead-reckoned pose in the map frame.
+Serves ``pose`` queries with the dead-reckoned pose in the map frame (corrected by the
+localizer's last fix with ``--localizer``, which also reads ``localizer/pose``, Latest).
+Map-making (Fig. 3-C, :mod:`radic.mapping`; ``--no-map-making`` turns it off): while anyone
+subscribes to ``radic/obstacles``, the laser's (else the sonar's) points within
+``--map-range`` go into an obstacle map at the current pose, and every ``--map-period`` s
+of sim time the cells seen since the last batch that were not sent within ``--map-refresh``
+s go out as one ``Obstacles`` message.
 
 :class:`RadicNode` is the logic as ``on_<input>(msg) -> [(key, message), ...]``, so a
 test drives it with plain messages; :func:`node_spec` declares it for the node runner
@@ -98,6 +104,7 @@ from protocol.messages import (
     Compass,
     Encoders,
     FieldStrength,
+    Obstacles,
     Plan,
     Pose,
     RadicEvent,
@@ -117,6 +124,7 @@ from protocol.node import (
 )
 from radic.checkpoint import Checkpoint, CheckpointFile, OdomRecord, fingerprint
 from radic.dead_reckoning import OdomPose, WheelGeometry
+from radic.mapping import MappingConfig, ObstacleMap
 from radic.navigation import (
     NAV_MAX_CLOCK_STEP,
     NavConfig,
@@ -140,13 +148,15 @@ back; a checkpoint taken more than this after the first input's stamp is from th
 class NodeConfig:
     """Process-level settings: silence_timeout [s sim time] before a stop;
     status_period, sensor_period [s sim time]; field_falloff [1/m]; checkpoint_period
-    [s sim time] between checkpoints of the pose alone."""
+    [s sim time] between checkpoints of the pose alone; map_period [s sim time] between
+    batches of the map-making stream (``radic/obstacles``)."""
 
     silence_timeout: float = 0.5
     status_period: float = 0.5
     sensor_period: float = 0.1
     field_falloff: float = 0.5
     checkpoint_period: float = 0.5
+    map_period: float = 1.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -155,6 +165,7 @@ class NodeConfig:
             "sensor_period",
             "field_falloff",
             "checkpoint_period",
+            "map_period",
         ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -176,12 +187,15 @@ class RadicNode:
         field_points: Sequence[FieldPoint] = (),
         bounds: tuple[float, float, float, float] | None = None,
         checkpoint: CheckpointFile | None = None,
+        mapping: MappingConfig | None = None,
+        localizer: bool = False,
     ) -> None:
         """``robot`` id; navigation config; robot ``geometry``; ``start_pose`` (x [m],
         y [m], theta [rad]) map frame; ``field_points`` for the field detector; the
         world's ``bounds`` (xmin, ymin, xmax, ymax) [m] when the map is known (plans
         outside are rejected); ``checkpoint``: the file to resume from (read here) and
-        keep up to date, or None."""
+        keep up to date, or None; ``mapping``: the map-making stream's parameters (None:
+        no map-making); ``localizer``: read a localizer's pose (``localizer/pose``)."""
         self.robot = robot
         self.cfg = node_config or NodeConfig()
         self._odom_log = RateLimitedLog(log)
@@ -212,6 +226,12 @@ class RadicNode:
         self.k_events = keys.radic_events(robot)
         self.k_compass = keys.compass(robot)
         self.k_field = keys.field(robot)
+        self.k_obstacles = keys.radic_obstacles(robot)
+        self.k_localizer = keys.localizer_pose(robot)
+        self.mapping = ObstacleMap(mapping) if mapping is not None else None
+        self.localizer = localizer
+        self._next_map = -math.inf
+        self._loc_log = RateLimitedLog(log)
         self._last_reactive_t: float | None = None
         self.last_t = 0.0  # the newest sim time [s] seen on any input
         self._silence_from: float | None = None  # first encoder stamp (clock of silence)
@@ -334,7 +354,13 @@ class RadicNode:
                 (
                     self.k_events,
                     RadicEvent(
-                        t=e.t, plan_id=e.plan_id, kind=e.kind, index=e.index, reason=e.reason
+                        t=e.t,
+                        plan_id=e.plan_id,
+                        kind=e.kind,
+                        index=e.index,
+                        reason=e.reason,
+                        x=e.x,
+                        y=e.y,
                     ),
                 )
             )
@@ -380,6 +406,17 @@ class RadicNode:
             or not 0.0 <= t - self._saved_t < self.cfg.checkpoint_period
         ):
             self._save(t)
+        m = self.mapping
+        if m is not None and (t >= self._next_map or self._next_map - t > self.cfg.map_period):
+            self._next_map = t + self.cfg.map_period
+            cells = m.take(t)
+            if cells:
+                out.append(
+                    (
+                        self.k_obstacles,
+                        Obstacles(t=t, points=tuple(cells), resolution=m.config.resolution),
+                    )
+                )
         if t >= self._next_sensor or self._next_sensor - t > self.cfg.sensor_period:
             self._next_sensor = t + self.cfg.sensor_period
             c = self.compass.read(t)
@@ -426,12 +463,34 @@ class RadicNode:
         """A laser scan: obstacle points for the range guard (S-change)."""
         self._laser_t = msg.t
         fov = (msg.angle_min, msg.angle_min + msg.angle_increment * (len(msg.ranges) - 1))
-        self.nav.on_ranges(
-            msg.t,
-            "laser",
-            scan_points(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_max),
-            fov,
-        )
+        pts = scan_points(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_max)
+        self.nav.on_ranges(msg.t, "laser", pts, fov)
+        self._map(pts)
+        return []
+
+    def _map(self, points: Any) -> None:
+        """Map-making: range points (N, 2) [m, base frame] at the current pose, while
+        anyone listens to the obstacles stream."""
+        if self.mapping is not None and self.listening(self.k_obstacles):
+            _, x, y, th = self.nav.pose_map()
+            self.mapping.observe(points, (x, y, th))
+
+    def on_localizer(self, msg: Pose) -> Out:
+        """A localizer's map-frame pose: update_state's pose from now on (see
+        :meth:`radic.navigation.NavigationRadic.on_localizer`); a fix refused (stale,
+        unmatched, an unconfirmed jump, or not in the map frame) is counted and logged."""
+        if msg.frame != "map":
+            self.nav.fixes_refused += 1
+            self._loc_log.warn(
+                "frame", f"localizer pose in frame {msg.frame!r}, not 'map': refused"
+            )
+            return []
+        if not self.nav.on_localizer(msg.t, msg.x, msg.y, msg.theta):
+            self._loc_log.warn(
+                "refused",
+                f"localizer pose at t={msg.t:.3f} s refused (stale, unmatched or an "
+                f"unconfirmed jump; {self.nav.fixes_refused} so far); dead reckoning goes on",
+            )
         return []
 
     def on_sonar(self, msg: Sonar) -> Out:
@@ -444,9 +503,9 @@ class RadicNode:
         ):
             self.sonar_skipped += 1
             return []
-        self.nav.on_ranges(
-            msg.t, "sonar", sonar_points(msg.angles, msg.ranges, msg.fov, msg.range_max)
-        )
+        pts = sonar_points(msg.angles, msg.ranges, msg.fov, msg.range_max)
+        self.nav.on_ranges(msg.t, "sonar", pts)
+        self._map(pts)
         return []
 
     def on_plan(self, msg: Plan) -> Out:
@@ -487,7 +546,8 @@ class RadicNode:
         ]
 
     def pose(self, payload: bytes | None = None) -> Pose:
-        """Reply to a pose query: the dead-reckoned pose in the map frame."""
+        """Reply to a pose query: the pose in the map frame (dead reckoning, corrected by
+        the localizer's last fix when one runs)."""
         t, x, y, th = self.nav.pose_map()
         return Pose(t=t, x=x, y=y, theta=th, frame="map")
 
@@ -614,6 +674,42 @@ def build_parser() -> argparse.ArgumentParser:
         help="a §5.4 field-strength point (repeatable)",
     )
     o.add_argument("--field-falloff", type=float, default=0.5, help="strength lost per m [1/m]")
+    o.add_argument(
+        "--map-making",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="publish the sensed obstacles on radic/obstacles (Fig. 3-C) while anyone "
+        "subscribes (default: on)",
+    )
+    o.add_argument(
+        "--map-period", type=float, default=1.0, metavar="S", help="map-making batch period [s sim]"
+    )
+    o.add_argument(
+        "--map-range",
+        type=float,
+        default=3.0,
+        metavar="M",
+        help="map-making uses range points this near [m] (default: %(default)s)",
+    )
+    o.add_argument(
+        "--map-refresh",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="send a cell still in view again after this long [s sim] (default: %(default)s)",
+    )
+    n.add_argument(
+        "--localizer",
+        action="store_true",
+        help="read a localizer's map-frame pose on localizer/pose and use it in "
+        "update_state while it is fresh (default: dead reckoning only)",
+    )
+    n.add_argument(
+        "--stall-time",
+        type=float,
+        metavar="S",
+        help="a 'stalled' event after this long without progress [s sim]; 0 = off (default: 15)",
+    )
     c = p.add_argument_group("checkpoint (restart without loss)")
     c.add_argument(
         "--checkpoint",
@@ -695,6 +791,10 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
         nav["goal_timeout"] = args.goal_timeout if args.goal_timeout > 0 else None
     if args.append_plans:
         nav["append_plans"] = True
+    if args.stall_time is not None:
+        if not math.isfinite(args.stall_time) or args.stall_time < 0:
+            raise ValueError(f"--stall-time must be >= 0 s (0 = off), got {args.stall_time}")
+        nav["stall_time"] = args.stall_time if args.stall_time > 0 else None
     cfg = NavConfig()
     eps = nav.get("epsilon", cfg.epsilon)
     if "floating_epsilon" not in nav and eps >= cfg.floating_epsilon:
@@ -726,7 +826,12 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
             sensor_period=args.sensor_period,
             field_falloff=args.field_falloff,
             checkpoint_period=args.checkpoint_period,
+            map_period=args.map_period,
         ),
+        "mapping": MappingConfig(max_range=args.map_range, refresh=args.map_refresh)
+        if args.map_making
+        else None,
+        "localizer": args.localizer,
         "field_points": tuple(args.field),
         "bounds": bounds,
         "checkpoint": checkpoint,
@@ -785,6 +890,11 @@ def node_spec(node: RadicNode) -> NodeSpec:
             Input(keys.plan(r), Plan, node.on_plan, Fifo(), on_invalid=node.on_bad_plan),
             Input(keys.scan(r), Scan, node.on_scan, Latest()),
             Input(keys.sonar(r), Sonar, node.on_sonar, Latest()),
+            *(
+                [Input(node.k_localizer, Pose, node.on_localizer, Latest())]
+                if node.localizer
+                else []
+            ),
         ],
         outputs=[
             Output(node.k_cmd, CmdVel),
@@ -792,6 +902,7 @@ def node_spec(node: RadicNode) -> NodeSpec:
             Output(node.k_events, RadicEvent),
             Output(node.k_compass, Compass),
             Output(node.k_field, FieldStrength),
+            *([Output(node.k_obstacles, Obstacles)] if node.mapping is not None else []),
         ],
         queryables=[Queryable(keys.pose(r), Pose, node.pose)],
         safe=node.stop,

@@ -56,6 +56,19 @@ def stop_logged(proc: subprocess.Popen, log: Path, timeout: float = 15.0) -> str
     return log.read_text()
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _runs_in_a_temporary_folder(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Every run the suite launches keeps its folder (logs, summary) under a temporary
+    directory, not in the checkout's ``runs/``."""
+    old = os.environ.get("RADIC_RUNS_DIR")
+    os.environ["RADIC_RUNS_DIR"] = str(tmp_path_factory.mktemp("runs"))
+    yield
+    if old is None:
+        os.environ.pop("RADIC_RUNS_DIR", None)
+    else:
+        os.environ["RADIC_RUNS_DIR"] = old
+
+
 @pytest.fixture
 def router() -> Iterator[str]:
     """Start ``python -m protocol.router`` on a free port; yields its endpoint."""

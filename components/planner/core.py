@@ -21,6 +21,15 @@ runs, up to sqrt(2) times that on diagonal ones), so the plan is still a sequenc
 cells, only sparser. With
 ``thin`` off, every cell is sent.
 
+**Sensed obstacles (Fig. 3-C).** RADIC returns the obstacles its range sensors see
+(``radic/obstacles``). :meth:`GridPlanner.add_sensed` adds them to a layer of their own,
+inflated like the map, and every plan avoids them too; a cell not heard of again for
+``sensed_ttl`` s of sim time leaves the layer (a box that moved away, or the trail of a
+moving one). :meth:`GridPlanner.path_blocked` tells whether the rest of a plan now
+crosses the layer, which is when the node plans again. A goal the layer blocks, or that
+it cuts off, is planned on the known map alone (``PlanResult.sensed_ignored``): the
+sensed layer can only help a plan, never make a goal fail.
+
 Failures are types::
 
     PlanError                  a goal that cannot be planned; ``.reason`` is a short code
@@ -41,7 +50,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from components.grid import OccupancyGrid, polygons_of_world
+import numpy as np
+
+from components.grid import OccupancyGrid, dilate, polygons_of_world
 from components.planner.astar import astar
 
 Point = tuple[float, float]
@@ -116,6 +127,10 @@ class PlannerConfig:
             path steps [m].
         start_snap: how far [m] to look for a free cell when the start cell is blocked.
         speed: speed limit [m/s] written into plans, or None for none.
+        sensed_ttl: a sensed obstacle cell not reported again for this long leaves the
+            map [s sim time].
+        known_margin: sensed points this near a known obstacle or the map's edge are
+            taken for it and left out [m].
     """
 
     resolution: float = 0.1
@@ -125,6 +140,8 @@ class PlannerConfig:
     max_spacing: float = 1.0
     start_snap: float = 0.5
     speed: float | None = None
+    sensed_ttl: float = 30.0
+    known_margin: float = 0.15
 
     def __post_init__(self) -> None:
         for name in ("include_unknown", "thin"):
@@ -136,13 +153,16 @@ class PlannerConfig:
             ("inflate", False),
             ("max_spacing", True),
             ("start_snap", False),
+            ("sensed_ttl", True),
+            ("known_margin", False),
         ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float):
-                raise PlannerConfigError(f"{name}: expected a number [m], got {value!r}")
+                raise PlannerConfigError(f"{name}: expected a number, got {value!r}")
+            unit = "s" if name == "sensed_ttl" else "m"
             if not math.isfinite(value) or value < 0 or (positive and value == 0):
                 raise PlannerConfigError(
-                    f"{name}: must be {'>' if positive else '>='} 0 [m], got {value!r}"
+                    f"{name}: must be {'>' if positive else '>='} 0 [{unit}], got {value!r}"
                 )
         if self.speed is not None and (
             isinstance(self.speed, bool)
@@ -174,7 +194,8 @@ class PlanResult:
 
     ``cost`` is the path length [m] through the cells; ``start`` the cell centre the search
     began from (differs from the robot's cell when ``start_snapped``); ``goal`` the
-    resolved goal (x, y) [m]; ``expanded`` the number of A* expansions.
+    resolved goal (x, y) [m]; ``expanded`` the number of A* expansions; ``sensed_ignored``
+    whether the sensed obstacles had to be left out (they blocked the goal or cut it off).
     """
 
     points: tuple[Point, ...]
@@ -184,6 +205,7 @@ class PlanResult:
     goal: Point
     start_snapped: bool
     expanded: int
+    sensed_ignored: bool = False
 
 
 def thin_cells(
@@ -261,6 +283,101 @@ class GridPlanner:
         self.places: dict[str, Point] = {
             str(k): (float(v[0]), float(v[1])) for k, v in dict(places).items()
         }
+        # The sensed layer: cell -> when last reported [s]; how many inflated discs of
+        # sensed cells cover each cell (so a cell's expiry removes exactly its disc).
+        self._sensed: dict[tuple[int, int], float] = {}
+        self._cover = np.zeros(self.grid.occupied.shape, dtype=np.int32)
+        r = c.inflate / c.resolution
+        k = int(math.floor(r + 1e-9))
+        dy, dx = np.mgrid[-k : k + 1, -k : k + 1]
+        inside = dx * dx + dy * dy <= r * r + 1e-9
+        self._disc = (dx[inside], dy[inside])
+        # Sensed points this near a known obstacle or the map's edge are that obstacle
+        # (seen through range noise and the pose's error): not new, and were they added
+        # they would thicken every wall by a cell and block the plans along it.
+        known = np.pad(self.raw.occupied, 1, constant_values=True)
+        self._known_near = dilate(known, c.known_margin / c.resolution)[1:-1, 1:-1]
+
+    # -- the sensed layer
+    @property
+    def sensed_cells(self) -> int:
+        """Cells in the sensed layer."""
+        return len(self._sensed)
+
+    def _stamp(self, cell: tuple[int, int], sign: int) -> None:
+        ix = self._disc[0] + cell[0]
+        iy = self._disc[1] + cell[1]
+        ok = (ix >= 0) & (ix < self.grid.nx) & (iy >= 0) & (iy < self.grid.ny)
+        np.add.at(self._cover, (iy[ok], ix[ok]), sign)
+
+    def add_sensed(self, points: Sequence[Sequence[float]], t: float) -> int:
+        """Sensed obstacle points [m, map frame] reported at sim time t [s]; returns how
+        many cells are new to the layer. Points outside the map, not finite, or within
+        ``known_margin`` of a known obstacle or the map's edge are left out."""
+        new = 0
+        raw = self._known_near
+        for p in points:
+            x, y = float(p[0]), float(p[1])
+            if not (math.isfinite(x) and math.isfinite(y) and self._inside(x, y)):
+                continue
+            cell = self._clamped_cell(x, y)
+            if raw[cell[1], cell[0]]:
+                continue
+            if cell not in self._sensed:
+                self._stamp(cell, 1)
+                new += 1
+            self._sensed[cell] = t
+        return new
+
+    def expire(self, t: float) -> int:
+        """Drop sensed cells not reported within ``sensed_ttl`` s before sim time t [s]
+        (or stamped after t: a restarted clock); returns how many left."""
+        ttl = self.config.sensed_ttl
+        old = [c for c, at in self._sensed.items() if not 0.0 <= t - at <= ttl]
+        for cell in old:
+            del self._sensed[cell]
+            self._stamp(cell, -1)
+        return len(old)
+
+    def blocked(self, *, sensed: bool = True) -> np.ndarray:
+        """The occupancy [iy, ix] plans avoid: the inflated map, and with ``sensed`` the
+        inflated sensed layer."""
+        if not sensed or not self._sensed:
+            return self.grid.occupied
+        return self.grid.occupied | (self._cover > 0)
+
+    def path_blocked(
+        self, start: Sequence[float], points: Sequence[Sequence[float]], *, skip: float = 0.4
+    ) -> bool:
+        """Whether the polyline from ``start`` (x, y) [m] through ``points`` [m] crosses
+        the inflated sensed layer, leaving out its first ``skip`` [m] (the robot may be
+        passing close by an obstacle) and the goal's own neighbourhood (a goal next to a
+        sensed obstacle is still the goal)."""
+        if not self._sensed or not points:
+            return False
+        cover = self._cover
+        step = self.config.resolution / 2.0
+        gx, gy = float(points[-1][0]), float(points[-1][1])
+        near_goal = self.config.inflate + self.config.resolution
+        px, py = float(start[0]), float(start[1])
+        walked = 0.0
+        for q in points:
+            qx, qy = float(q[0]), float(q[1])
+            n = max(1, int(math.ceil(math.hypot(qx - px, qy - py) / step)))
+            seg = math.hypot(qx - px, qy - py) / n
+            for i in range(1, n + 1):
+                walked += seg
+                x = px + (qx - px) * i / n
+                y = py + (qy - py) * i / n
+                if walked < skip or math.hypot(x - gx, y - gy) < near_goal:
+                    continue
+                if not self._inside(x, y):
+                    continue
+                ix, iy = self._clamped_cell(x, y)
+                if cover[iy, ix] > 0:
+                    return True
+            px, py = qx, qy
+        return False
 
     def resolve(self, goal: GoalSpec) -> Point:
         """Map-frame (x, y) [m] of a place name or a coordinate pair; UnknownPlace if unnamed."""
@@ -280,14 +397,16 @@ class GridPlanner:
         xmin, ymin, xmax, ymax = self.map_bounds
         return xmin <= x <= xmax and ymin <= y <= ymax
 
-    def check_goal(self, goal: GoalSpec) -> Point:
-        """Resolve a goal and check it can be stood on; raises a PlanError subclass."""
+    def check_goal(self, goal: GoalSpec, occupied: np.ndarray | None = None) -> Point:
+        """Resolve a goal and check it can be stood on (in ``occupied``, default the
+        inflated map); raises a PlanError subclass."""
         x, y = self.resolve(goal)
         label = goal_label(goal)
         if not self._inside(x, y):
             raise GoalOutsideMap(f"goal {label} is outside the map {self.map_bounds}")
         cell = self._clamped_cell(x, y)
-        if self.grid.occupied[cell[1], cell[0]]:
+        occ = self.grid.occupied if occupied is None else occupied
+        if occ[cell[1], cell[0]]:
             where = (
                 "inside an obstacle"
                 if self.raw.occupied[cell[1], cell[0]]
@@ -301,9 +420,12 @@ class GridPlanner:
         # A point exactly on the max bound belongs to the last cell.
         return (min(max(ix, 0), self.grid.nx - 1), min(max(iy, 0), self.grid.ny - 1))
 
-    def _snap_start(self, cell: tuple[int, int]) -> tuple[int, int] | None:
-        """Nearest free cell (breadth-first, within ``start_snap``) to a blocked start."""
-        occ = self.grid.occupied
+    def _snap_start(
+        self, cell: tuple[int, int], occ: np.ndarray | None = None
+    ) -> tuple[int, int] | None:
+        """Nearest free cell of ``occ`` (default the inflated map; breadth-first, within
+        ``start_snap``) to a blocked start."""
+        occ = self.grid.occupied if occ is None else occ
         if not occ[cell[1], cell[0]]:
             return cell
         reach = self.config.start_snap / self.config.resolution
@@ -328,23 +450,36 @@ class GridPlanner:
         return None if best is None else best[1]
 
     def plan(self, start: Sequence[float], goal: GoalSpec) -> PlanResult:
-        """Plan from map-frame ``start`` (x, y[, theta]) [m] to a place or (x, y).
+        """Plan from map-frame ``start`` (x, y[, theta]) [m] to a place or (x, y), round
+        the sensed obstacles too when that is possible (else on the known map alone).
 
         Raises UnknownPlace, GoalOutsideMap, GoalInObstacle, StartBlocked or Unreachable.
         """
-        gx, gy = self.check_goal(goal)
+        if self._sensed:
+            try:
+                return self._plan(start, goal, self.blocked())
+            except (GoalInObstacle, StartBlocked, Unreachable):
+                self.check_goal(goal)  # a goal the known map refuses fails as before
+                return dataclasses.replace(
+                    self._plan(start, goal, self.grid.occupied), sensed_ignored=True
+                )
+        return self._plan(start, goal, self.grid.occupied)
+
+    def _plan(self, start: Sequence[float], goal: GoalSpec, occ: np.ndarray) -> PlanResult:
+        """:meth:`plan` on the occupancy ``occ`` [iy, ix]."""
+        gx, gy = self.check_goal(goal, occ)
         sx, sy = float(start[0]), float(start[1])
         if not (math.isfinite(sx) and math.isfinite(sy) and self._inside(sx, sy)):
             raise StartBlocked(f"start ({sx}, {sy}) is outside the map {self.map_bounds}")
         s_cell = self._clamped_cell(sx, sy)
-        snapped = self._snap_start(s_cell)
+        snapped = self._snap_start(s_cell, occ)
         if snapped is None:
             raise StartBlocked(
                 f"start ({sx:.3f}, {sy:.3f}) is blocked and no free cell lies within "
                 f"{self.config.start_snap} m"
             )
         g_cell = self._clamped_cell(gx, gy)
-        result = astar(self.grid.occupied, snapped, g_cell)
+        result = astar(occ, snapped, g_cell)
         label = goal_label(goal)
         if not result.found:
             raise Unreachable(f"no path from ({sx:.3f}, {sy:.3f}) to {label} on the map")

@@ -27,6 +27,18 @@ plan is skipped, or when the plan is done but the goal is not met: the robot far
 or points of a points task not reached (those are sent again); at most
 ``--max-replans`` times per goal.
 
+**Sensed obstacles (Fig. 3-C).** The planner reads RADIC's map-making stream
+(``robot/<id>/radic/obstacles``: the obstacle cells RADIC's range sensors saw) into a layer of
+its map of its own (:meth:`components.planner.core.GridPlanner.add_sensed`; cells not reported
+for ``--sensed-ttl`` s of sim time leave it), and plans round it. While a plan to a place or
+(x, y) is under way it checks, at each batch with new cells, whether the rest of the plan
+(from the pose query's answer) now crosses the layer, and plans again from the pose when it
+does; a ``stalled`` event from RADIC (no progress towards the active point) is answered the
+same way. Both at most once every ``--replan-interval`` s of sim time, and a replan that could
+only give the known map's plan again (the sensed cells block the goal or cut it off) sends
+nothing. A points task is the task itself and is never replanned round boxes. ``--no-sensed``
+turns this off.
+
 **A navigator that comes back without the plan.** RADIC publishes ``robot/<id>/radic/status``
 periodically. When a plan of ours has had no terminal event and the status shows the
 navigator holding no plan (another plan id, nothing remaining, no active goal: a RADIC
@@ -64,6 +76,7 @@ import asyncio
 import logging
 import math
 import sys
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -84,7 +97,16 @@ from protocol.durable import (
     checkpoint_file,
     fingerprint,
 )
-from protocol.messages import Clock, Goal, Plan, PlannerEvent, Pose, RadicEvent, RadicStatus
+from protocol.messages import (
+    Clock,
+    Goal,
+    Obstacles,
+    Plan,
+    PlannerEvent,
+    Pose,
+    RadicEvent,
+    RadicStatus,
+)
 from protocol.node import Input, NodeSpec, Out, Output, add_bus_args, run_node, run_spec, serve
 
 log = logging.getLogger("components.planner")
@@ -115,13 +137,17 @@ class NodeConfig:
     ``replan_tolerance`` [m] within which a done plan counts as arrived; ``speed`` [m/s]
     written into plans unless the goal gives one (None: none); ``resend_after`` [s of sim
     time] a navigator status showing no plan must last before the task is sent again
-    (0: never)."""
+    (0: never); ``sensed``: read RADIC's sensed obstacles (``radic/obstacles``) and plan
+    round them, planning again when they cross the plan or RADIC reports the goal
+    ``stalled``, at most once every ``replan_interval`` [s of sim time]."""
 
     replan_on: frozenset[str] = frozenset()
     max_replans: int = 3
     replan_tolerance: float = 0.3
     speed: float | None = None
     resend_after: float = 1.0
+    sensed: bool = True
+    replan_interval: float = 2.0
 
 
 def _cap(text: str, limit: int = REASON_CHARS) -> str:
@@ -171,6 +197,12 @@ class PlannerNode:
         self.replans = 0
         self.resends = 0
         self.failures = 0
+        # For replans round sensed obstacles: the current plan's points (a place or x, y
+        # task; None for a points task), its first point not reached yet, the last replan.
+        self.current_points: tuple[Point, ...] | None = None
+        self.current_next = 0
+        self._last_replan_t = -math.inf
+        self.sensed_replans = 0
         self._log = RateLimitedLog(log)
         self._no_plan_since: float | None = None
         self._resend_armed = True
@@ -253,6 +285,7 @@ class PlannerNode:
         points = self.task_points[start:]
         pid = self._next_id()
         self._issued(pid, offset=start, resend=resend)
+        self.current_points = None  # a points task is the task: not replanned round boxes
         if self.task_fixed and start == 0 and not resend:
             detail = f"{len(points)} fixed points"
         else:
@@ -296,6 +329,7 @@ class PlannerNode:
             self._new_task(goal=goal, speed=speed)
         pid = self._next_id()
         self._issued(pid, resend=resend)
+        self.current_points, self.current_next = res.points, 0
         shown = goal if isinstance(goal, str) else f"({goal[0]:.2f}, {goal[1]:.2f})"
         detail = (
             f"{why} {shown}: {len(res.points)} points ({len(res.cells)} cells), "
@@ -303,6 +337,12 @@ class PlannerNode:
         )
         if res.start_snapped:
             detail += ", start moved out of the inflated map"
+        if self.planner.sensed_cells:
+            detail += (
+                ", sensed obstacles left out (they block the goal or cut it off)"
+                if res.sensed_ignored
+                else f", round {self.planner.sensed_cells} sensed obstacle cells"
+            )
         log.info("plan %d: %s", pid, detail)
         return [
             (self.k_plan, Plan(t=t, plan_id=pid, points=res.points, speed=self.task_speed)),
@@ -352,6 +392,8 @@ class PlannerNode:
         """Follow the current plan's progress: points reached, its end."""
         if self.current is None or event.plan_id != self.current:
             return
+        if event.kind in REACHED_KINDS | {"skipped"} and event.index is not None:
+            self.current_next = max(self.current_next, event.index + 1)
         if event.kind in REACHED_KINDS and event.index is not None and self.task_points:
             reached = min(len(self.task_points), max(0, self.offset + event.index + 1))
             self.next_point = max(self.next_point, reached)
@@ -361,12 +403,85 @@ class PlannerNode:
                 log.info("plan %d %s: %s", event.plan_id, event.kind, _cap(event.reason, 120))
 
     def on_event(self, event: RadicEvent, pose: Pose | None) -> Out:
-        """A RADIC event (and the pose reply) -> a new plan if configured and needed."""
+        """A RADIC event (and the pose reply) -> a new plan if configured and needed: a
+        ``stalled`` goal of a place or x, y task is planned again from the pose, round
+        the sensed obstacles (see :meth:`sensed_replan_due`)."""
         replan = self.wants_replan(event)
+        stalled = not replan and self.wants_stalled_replan(event)
         self._note(event)
-        out = self._replan(event, pose) if replan else []
+        if replan:
+            out = self._replan(event, pose)
+        elif stalled:
+            out = self._sensed_replan(event.t, pose, "stalled: " + _cap(event.reason, 80))
+        else:
+            out = []
         self._save()
         return out
+
+    def wants_stalled_replan(self, event: RadicEvent) -> bool:
+        """Whether a ``stalled`` event on the current plan calls for a replan (before the
+        pose): a place or x, y task, at most once every ``replan_interval``."""
+        return (
+            event.kind == "stalled"
+            and self.cfg.sensed
+            and self.current is not None
+            and event.plan_id == self.current
+            and not self.ended
+            and self.goal is not None
+            and self.task_points is None
+            and self._interval_passed(event.t)
+        )
+
+    def _interval_passed(self, t: float) -> bool:
+        last = self._last_replan_t
+        return not 0.0 <= t - last < self.cfg.replan_interval
+
+    def on_obstacles(self, msg: Obstacles) -> bool:
+        """RADIC's sensed obstacles into the planner's map (expiring old ones); True when
+        the current plan should be checked against them now (a place or x, y task whose
+        plan is under way, new cells, and no replan within ``replan_interval``)."""
+        if not self.cfg.sensed:
+            return False
+        new = self.planner.add_sensed(msg.points, msg.t)
+        self.planner.expire(msg.t)
+        return (
+            new > 0
+            and self.current is not None
+            and not self.ended
+            and self.goal is not None
+            and self.current_points is not None
+            and self._interval_passed(msg.t)
+        )
+
+    def check_sensed(self, t: float, pose: Pose | None) -> Out:
+        """After :meth:`on_obstacles` said so: plan again from the pose when the rest of
+        the current plan crosses a sensed obstacle."""
+        if pose is None or pose.frame != "map" or self.current_points is None:
+            return []
+        rest = self.current_points[self.current_next :]
+        if not self.planner.path_blocked((pose.x, pose.y), rest):
+            return []
+        out = self._sensed_replan(max(t, pose.t), pose, "sensed obstacles on the plan")
+        self._save()
+        return out
+
+    def _sensed_replan(self, t: float, pose: Pose | None, why: str) -> Out:
+        """Plan the current goal again from the pose, round the sensed obstacles; nothing
+        when they cannot be planned round (the plan would be the known map's again)."""
+        if self.goal is None or pose is None:
+            return []
+        self._last_replan_t = t
+        (x, y), _ = self.position(pose)
+        try:
+            res = self.planner.plan((x, y), self.goal)
+        except PlanError as exc:
+            self._log.warn(f"replan/{exc.reason}", f"replan ({why}) failed: {exc}")
+            return []
+        if res.sensed_ignored:
+            log.info("replan (%s): the sensed obstacles cannot be planned round; plan stays", why)
+            return []
+        self.sensed_replans += 1
+        return self._plan_out(t, self.goal, pose, f"replan ({why}) to", self.task_speed, new=False)
 
     def _replan(self, event: RadicEvent, pose: Pose | None) -> Out:
         t = max(event.t, pose.t) if pose is not None else event.t
@@ -760,6 +875,29 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="M",
         help="a done plan this close to the goal needs no replan [m] (default: %(default)s)",
     )
+    g.add_argument(
+        "--sensed",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="read RADIC's sensed obstacles (radic/obstacles), plan round them and plan "
+        "again when they cross the plan or RADIC reports the goal stalled (default: on)",
+    )
+    g.add_argument(
+        "--sensed-ttl",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="forget a sensed obstacle cell not reported for this long [s of sim time] "
+        "(default: %(default)s)",
+    )
+    g.add_argument(
+        "--replan-interval",
+        type=float,
+        default=2.0,
+        metavar="S",
+        help="plan again round sensed obstacles at most this often [s of sim time] "
+        "(default: %(default)s)",
+    )
     f = p.add_argument_group("fixed-points mode")
     f.add_argument(
         "--fixed",
@@ -803,13 +941,21 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
             thin=args.thin,
             max_spacing=args.max_spacing,
             start_snap=args.start_snap,
+            sensed_ttl=args.sensed_ttl,
         )
     except PlannerConfigError as exc:
         raise ValueError(f"planner parameter {exc}") from None
     if args.speed is not None and not (math.isfinite(args.speed) and args.speed >= 0):
         raise ValueError(f"--speed must be >= 0 m/s (0 = no limit), got {args.speed}")
     speed = sc.task.speed if args.speed is None else (args.speed if args.speed > 0 else None)
-    for flag in ("pose_timeout", "max_replans", "replan_tolerance", "fixed_wait", "resend_after"):
+    for flag in (
+        "pose_timeout",
+        "max_replans",
+        "replan_tolerance",
+        "fixed_wait",
+        "resend_after",
+        "replan_interval",
+    ):
         value = getattr(args, flag, 0)
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(
@@ -838,6 +984,8 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
             replan_tolerance=args.replan_tolerance,
             speed=speed,
             resend_after=args.resend_after,
+            sensed=args.sensed,
+            replan_interval=args.replan_interval,
         ),
         "fixed_points": fixed,
         "checkpoint": checkpoint_file(COMPONENT, args.robot),
@@ -854,24 +1002,36 @@ def node_spec(
     robot = node.robot
 
     async def ask_pose(bus: Bus) -> Pose | None:
+        asked = time.monotonic()  # wall clock for a diagnostic only, never for control
         try:
             return await bus.request(keys.pose(robot), Pose, timeout=pose_timeout)
         except Exception:  # a transport problem is the same as no answer
             log.exception("pose query failed")
             return None
+        finally:
+            took = time.monotonic() - asked
+            if took > 0.25:
+                node._log.warn("slow-pose", f"the pose query took {took:.2f} s of wall time")
 
     async def on_goal(goal: Goal, bus: Bus) -> Out:
         # A points goal plans nothing: no pose needed.
         return node.on_goal(goal, None if goal.points is not None else await ask_pose(bus))
 
     async def on_event(event: RadicEvent, bus: Bus) -> Out:
-        need = node.wants_replan(event) and node.replan_needs_pose()
+        need = (node.wants_replan(event) and node.replan_needs_pose()) or node.wants_stalled_replan(
+            event
+        )
         return node.on_event(event, await ask_pose(bus) if need else None)
 
     async def on_status(status: RadicStatus, bus: Bus) -> Out:
         if not node.check_status(status):
             return []
         return node.resend(status.t, await ask_pose(bus) if node.replan_needs_pose() else None)
+
+    async def on_obstacles(msg: Obstacles, bus: Bus) -> Out:
+        if not node.on_obstacles(msg):
+            return []
+        return node.check_sensed(msg.t, await ask_pose(bus))
 
     async def start(bus: Bus) -> Out:
         grid = node.planner.grid
@@ -901,6 +1061,11 @@ def node_spec(
         Input(keys.radic_events(robot), RadicEvent, on_event, Fifo(), on_loop=True),
         Input(keys.radic_status(robot), RadicStatus, on_status, Latest(), on_loop=True),
     ]
+    if node.cfg.sensed:
+        # lossless: each batch holds only the cells new since the one before
+        inputs.append(
+            Input(keys.radic_obstacles(robot), Obstacles, on_obstacles, Fifo(), on_loop=True)
+        )
     return NodeSpec(
         name=COMPONENT,
         robot=robot,
@@ -909,10 +1074,12 @@ def node_spec(
         queries=[keys.pose(robot)],
         start=start,
         stop=lambda: log.info(
-            "stopping: %d plans, %d failed goals, %d resends",
+            "stopping: %d plans, %d failed goals, %d resends, %d replans round %d sensed cells",
             node.plan_id,
             node.failures,
             node.resends,
+            node.sensed_replans,
+            node.planner.sensed_cells,
         ),
     )
 

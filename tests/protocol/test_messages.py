@@ -45,6 +45,8 @@ SAMPLES: list[m.Message] = [
     m.Compass(t=10.0, theta=1.0),
     m.FieldStrength(t=11.0, strength=0.7, distance=0.4),
     m.Fault(t=12.0, component="radic", input="robot/r1/plan", failures=3, reason="boom"),
+    m.Obstacles(t=13.0, points=((1.05, 2.25), (1.15, 2.25)), resolution=0.1),
+    m.RadicEvent(t=14.0, plan_id=2, kind="moved", index=1, reason="within", x=1.0, y=0.5),
 ]
 
 

@@ -85,7 +85,7 @@ def test_convert_goal_map_to_odom_with_start_pose_and_ordered_blocking():
     assert (a.value.ox, a.value.oy) == pytest.approx((1.0, 0.0))
     assert (b.value.ox, b.value.oy) == pytest.approx((0.0, 1.0))
     assert [c.name for c in a.conditions] == ["within"]
-    assert a.conditions[0].eps == 0.15
+    assert a.conditions[0].eps == pytest.approx(0.15 - 0.03)  # epsilon - reach_margin
     # back to the map frame
     assert ad.odom_to_map(1.0, 0.0, 0.0) == pytest.approx((2.0, 2.0, math.pi / 2))
     # robot-relative position follows the state (update_goal)
@@ -257,7 +257,7 @@ def test_closed_loop_triangle_with_floating_points():
     cfg = runs[True][2]
     for r in fp:
         assert r.reason == "within"
-        eps = cfg.epsilon if r.goal.value.kind == "plan" else cfg.floating_epsilon
+        eps = cfg.reach_epsilon if r.goal.value.kind == "plan" else cfg.floating_epsilon
         assert r.condition.eps == eps
     # floating points lie on the legs, f(s) = 0.35 m from the corners
     f = cfg.floating_c + 0.2
@@ -560,8 +560,12 @@ def test_blocked_goal_is_moved_reached_and_reported():
 
     sense(-0.1, 0, 0)
     events, _, _ = drive(nav, robot, t_max=60.0, on_step=sense)
-    assert [e.kind for e in events] == ["reached", "done"]
+    assert [e.kind for e in events] == ["moved", "done"]
     assert "moved" in events[0].reason
+    # the event carries the point actually reached (map frame), short of the face
+    assert events[0].x is not None and events[0].x < 1.1 - 0.26 - 0.1
+    assert math.hypot(events[0].x - robot.x, events[0].y - robot.y) < nav.config.epsilon + 0.01
+    assert nav.moved == 1 and nav.status()["reached"] == 1
     assert robot.x < 1.1 - 0.26  # never touched the face
 
 

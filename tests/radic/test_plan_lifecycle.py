@@ -32,6 +32,9 @@ def _nav(append: bool, timeout: float | None = 1.0) -> NavigationRadic:
 def _check_status(nav: NavigationRadic) -> None:
     st = nav.status()
     assert st["remaining"] >= 0
+    if nav.remaining == 0 and st["remaining"]:  # a plan waiting for its first update
+        assert st["reached"] == st["skipped"] == 0 and st["active"] is None
+        return
     assert st["reached"] + st["skipped"] + st["remaining"] == nav.total
     if st["remaining"] == 0:
         assert st["active"] is None
