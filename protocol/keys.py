@@ -110,6 +110,16 @@ def radic_obstacles(robot: str = DEFAULT_ROBOT) -> str:
     return _robot(robot, "radic/obstacles")
 
 
+def radic_memory(robot: str = DEFAULT_ROBOT) -> str:
+    """``robot/<id>/radic/memory``: RADIC's goal memory M, for viewers."""
+    return _robot(robot, "radic/memory")
+
+
+def radic_vectors(robot: str = DEFAULT_ROBOT) -> str:
+    """``robot/<id>/radic/vectors``: the potential field's vectors of the last update."""
+    return _robot(robot, "radic/vectors")
+
+
 def radic_landmarks(robot: str = DEFAULT_ROBOT) -> str:
     """``robot/<id>/radic/landmarks``: landmarks RADIC tracks robot-centrically (Fig. 3-E)."""
     return _robot(robot, "radic/landmarks")

@@ -631,6 +631,38 @@ class RadicEvent(Message):
 
 
 @message
+class RadicMemory(Message):
+    """RADIC's goal memory M in the map frame [m], for viewers: ``active`` the targets the
+    active plan goals pull towards (a goal, or its carrot with floating points),
+    ``blocked`` the plan goals still blocked (B_G not empty), in order, ``floating`` the
+    floating points among active and blocked ones, and ``repulsors`` the avoid-past
+    repulsors as (x, y, strength [1])."""
+
+    t: float
+    plan_id: int
+    active: tuple[Point, ...] = ()
+    blocked: tuple[Point, ...] = ()
+    floating: tuple[Point, ...] = ()
+    repulsors: tuple[tuple[float, float, float], ...] = ()
+    frame: str = field(default="map", metadata={"choices": ("map",)})
+
+
+@message
+class RadicVectors(Message):
+    """The potential field of RADIC's last update, in the base frame [1, robot-centric]:
+    the ``reactive`` vector (default_action's, weighted), the ``goal`` vectors' sum
+    (attraction and repulsors), their sum ``result``, and the free-distance ratio ``q``
+    [1] that weighted the reactive one."""
+
+    t: float
+    reactive: Point
+    goal: Point
+    result: Point
+    q: float = 1.0
+    frame: str = field(default="base", metadata={"choices": ("base",)})
+
+
+@message
 class Obstacles(Message):
     """Obstacle ``points`` [[x, y], ...] [m] a component has sensed, in ``frame`` (``map``):
     RADIC's map-making stream (Fig. 3-C). Each message carries the points newly sensed
@@ -722,7 +754,9 @@ __all__ = [
     "PoseRequest",
     "ProtocolError",
     "RadicEvent",
+    "RadicMemory",
     "RadicStatus",
+    "RadicVectors",
     "Scan",
     "Sonar",
     "Truth",

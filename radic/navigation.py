@@ -1229,6 +1229,10 @@ class NavigationRadic:
         self._odom_hist: deque[OdomPose] = deque(maxlen=LOCALIZER_HISTORY)
         self.fixes = 0  # localizer fixes taken
         self.fixes_refused = 0  # too old, unmatched in time, or a jump not yet confirmed
+        self.last_refusal = ""  # why the last refused fix was refused
+        self.keep_vectors = False  # record the field's vectors of each update (for viewers)
+        self.vectors: tuple[tuple[float, float], tuple[float, float], tuple[float, float], float]
+        self.vectors = ((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 1.0)
 
     @property
     def changes(self) -> int:
@@ -1297,16 +1301,15 @@ class NavigationRadic:
         message: one such fix alone does not move the robot)."""
         cfg = self.config
         hist = self._odom_hist
-        if not hist or not all(math.isfinite(v) for v in (t, x, y, theta)):
-            self.fixes_refused += 1
-            return False
-        if hist[-1].t - t > cfg.localizer_max_age or t - hist[-1].t > LOCALIZER_MATCH:
-            self.fixes_refused += 1
-            return False
+        if not hist:
+            return self._refuse("no encoder reading yet")
+        if not all(math.isfinite(v) for v in (t, x, y, theta)):
+            return self._refuse("not finite")
+        if hist[-1].t - t > cfg.localizer_max_age:
+            return self._refuse(f"{hist[-1].t - t:.2f} s old")
         raw = min(hist, key=lambda p: abs(p.t - t))
         if abs(raw.t - t) > LOCALIZER_MATCH:
-            self.fixes_refused += 1
-            return False
+            return self._refuse(f"no encoder reading within {LOCALIZER_MATCH} s of t={t:.3f} s")
         ox, oy = self.adapter.map_to_odom(x, y)
         d = (ox, oy, theta - self.adapter.start_pose[2])
         fix = _compose(d, _invert((raw.x, raw.y, raw.theta)))
@@ -1317,13 +1320,20 @@ class NavigationRadic:
                 LOCALIZER_AGREE
             )
             if not agree:
-                self.fixes_refused += 1
-                return False
+                return self._refuse(
+                    f"{math.hypot(now[0] - d[0], now[1] - d[1]):.2f} m from the estimate, "
+                    "not yet confirmed by a second fix"
+                )
         self._fix_candidate = None
         self._fix = fix
         self._fix_t = t
         self.fixes += 1
         return True
+
+    def _refuse(self, why: str) -> bool:
+        self.fixes_refused += 1
+        self.last_refusal = why
+        return False
 
     @property
     def localized(self) -> bool:
@@ -1563,8 +1573,17 @@ class NavigationRadic:
             self._v_r_max = v
         space = self._fresh_cache[2] if pts is not None else None
         q = 1.0 if pts is None else free_ratio(pts, self.config, self._goal_ahead(), space=space)
-        action = self.core.update((v, w, self._v_r_max, q), sense, d_goals, self.strategy)
+        r_out = (v, w, self._v_r_max, q)
+        action = self.core.update(r_out, sense, d_goals, self.strategy)
         self.updates += 1
+        if self.keep_vectors:
+            react = self.adapter.default_action(r_out)
+            self.vectors = (
+                (react.x, react.y),
+                (action.x - react.x, action.y - react.y),
+                (action.x, action.y),
+                q,
+            )
         for r in self.core.removed:
             p = r.goal.value
             if p.kind != "plan" or r.condition is None:
@@ -1704,6 +1723,42 @@ class NavigationRadic:
             return 0.0, x0, y0, wrap_angle(th0)
         x, y, th = self.adapter.odom_to_map(p.x, p.y, p.theta)
         return p.t, x, y, th
+
+    def memory_view(
+        self,
+    ) -> tuple[
+        list[tuple[float, float]],
+        list[tuple[float, float]],
+        list[tuple[float, float]],
+        list[tuple[float, float, float]],
+    ]:
+        """M for viewers, in the map frame [m]: (the active plan goals' targets (the
+        carrot with floating points), the blocked plan goals in order, the floating
+        points among both, the repulsors as (x, y, strength [1])); O(goals)."""
+        ad = self.adapter
+        active: list[tuple[float, float]] = []
+        blocked: list[tuple[float, float]] = []
+        floating: list[tuple[float, float]] = []
+        repulsors: list[tuple[float, float, float]] = []
+        pose = self.pose()
+        for g in self.core.memory:
+            p = g.value
+            x, y, _ = ad.odom_to_map(p.ox, p.oy, 0.0)
+            if p.kind == "repulsor":
+                repulsors.append((x, y, p.strength))
+                continue
+            if p.kind != "plan":
+                floating.append((x, y))
+            if not g.active:
+                blocked.append((x, y))
+            elif p.seg and pose is not None and p.placed:
+                c, s = math.cos(pose.theta), math.sin(pose.theta)
+                tx, ty = carrot(p.srx, p.sry, p.rx, p.ry, self.config.floating_lookahead)
+                ox, oy = pose.x + c * tx - s * ty, pose.y + s * tx + c * ty
+                active.append(ad.odom_to_map(ox, oy, 0.0)[:2])
+            else:
+                active.append((x, y))
+        return active, blocked, floating, repulsors
 
     def _goal_ahead(self) -> tuple[float, float] | None:
         """The first active plan/floating goal's robot-relative position [m] as of the

@@ -108,7 +108,9 @@ from protocol.messages import (
     Plan,
     Pose,
     RadicEvent,
+    RadicMemory,
     RadicStatus,
+    RadicVectors,
     Scan,
     Sonar,
 )
@@ -228,6 +230,8 @@ class RadicNode:
         self.k_field = keys.field(robot)
         self.k_obstacles = keys.radic_obstacles(robot)
         self.k_localizer = keys.localizer_pose(robot)
+        self.k_memory = keys.radic_memory(robot)
+        self.k_vectors = keys.radic_vectors(robot)
         self.mapping = ObstacleMap(mapping) if mapping is not None else None
         self.localizer = localizer
         self._next_map = -math.inf
@@ -401,6 +405,21 @@ class RadicNode:
         if t >= self._next_status or self._next_status - t > self.cfg.status_period:
             self._next_status = t + self.cfg.status_period
             out.append((self.k_status, self.status(t)))
+            if self.listening(self.k_memory):
+                active, blocked, floating, repulsors = self.nav.memory_view()
+                out.append(
+                    (
+                        self.k_memory,
+                        RadicMemory(
+                            t=t,
+                            plan_id=self.nav.plan_id,
+                            active=tuple(active),
+                            blocked=tuple(blocked),
+                            floating=tuple(floating),
+                            repulsors=tuple(repulsors),
+                        ),
+                    )
+                )
         if self.checkpoint is not None and (
             self.nav.changes != self._saved_changes
             or not 0.0 <= t - self._saved_t < self.cfg.checkpoint_period
@@ -442,6 +461,8 @@ class RadicNode:
         self._seen(msg.t)
         nav = self.nav
         jumps = nav.clock_jumps
+        # the field's vectors cost a second default_action: only while someone listens
+        nav.keep_vectors = self.listening(self.k_vectors)
         v, w, events = nav.on_reactive(t=msg.t, v=msg.v, w=msg.w)
         if nav.clock_jumps != jumps:
             self._clock_log.warn(
@@ -454,6 +475,14 @@ class RadicNode:
         self.commands += 1
         self._save_if_changed()
         out: Out = [(self.k_cmd, CmdVel(t=msg.t, v=v, w=w)), *taken]
+        if nav.keep_vectors:
+            react, goal, result, q = nav.vectors
+            out.append(
+                (
+                    self.k_vectors,
+                    RadicVectors(t=msg.t, reactive=react, goal=goal, result=result, q=q),
+                )
+            )
         if events:
             out += self._events(events)
             out.append((self.k_status, self.status(msg.t)))
@@ -488,8 +517,8 @@ class RadicNode:
         if not self.nav.on_localizer(msg.t, msg.x, msg.y, msg.theta):
             self._loc_log.warn(
                 "refused",
-                f"localizer pose at t={msg.t:.3f} s refused (stale, unmatched or an "
-                f"unconfirmed jump; {self.nav.fixes_refused} so far); dead reckoning goes on",
+                f"localizer pose at t={msg.t:.3f} s refused: {self.nav.last_refusal} "
+                f"({self.nav.fixes_refused} so far); dead reckoning goes on",
             )
         return []
 
@@ -903,6 +932,8 @@ def node_spec(node: RadicNode) -> NodeSpec:
             Output(node.k_compass, Compass),
             Output(node.k_field, FieldStrength),
             *([Output(node.k_obstacles, Obstacles)] if node.mapping is not None else []),
+            Output(node.k_memory, RadicMemory),
+            Output(node.k_vectors, RadicVectors),
         ],
         queryables=[Queryable(keys.pose(r), Pose, node.pose)],
         safe=node.stop,

@@ -231,6 +231,7 @@ def test_modes_resolve_to_the_design_components() -> None:
     names = {m: [c.name for c in mode_components(m)] for m in run_all.builtin_modes()}
     assert names == {
         "hybrid": ["sim", "reactive", "planner", "radic"],
+        "hybrid-localized": ["sim", "reactive", "planner", "localizer", "radic"],
         "radic-only": ["sim", "reactive", "radic"],
         "reactive": ["sim", "reactive"],
         "baseline": ["sim", "baseline"],
@@ -340,6 +341,7 @@ def test_every_key_a_mode_reads_has_a_writer_and_the_base_has_one_driver() -> No
         assert len(drivers) == 1, f"{mode}: cmd_vel written by {drivers}"
         expected = {
             "hybrid": "radic",
+            "hybrid-localized": "radic",
             "radic-only": "radic",
             "reactive": "reactive",
             "baseline": "baseline",
@@ -347,7 +349,9 @@ def test_every_key_a_mode_reads_has_a_writer_and_the_base_has_one_driver() -> No
         assert drivers == [expected]
 
 
-@pytest.mark.parametrize("mode", ["hybrid", "radic-only", "reactive", "baseline"])
+@pytest.mark.parametrize(
+    "mode", ["hybrid", "hybrid-localized", "radic-only", "reactive", "baseline"]
+)
 def test_each_components_spec_reads_and_writes_what_its_launch_description_says(mode) -> None:
     """The process graph is data on both sides: every built-in component's node spec, built
     from the very command line the mode launches it with, declares exactly the robot keys

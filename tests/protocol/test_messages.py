@@ -47,6 +47,15 @@ SAMPLES: list[m.Message] = [
     m.Fault(t=12.0, component="radic", input="robot/r1/plan", failures=3, reason="boom"),
     m.Obstacles(t=13.0, points=((1.05, 2.25), (1.15, 2.25)), resolution=0.1),
     m.RadicEvent(t=14.0, plan_id=2, kind="moved", index=1, reason="within", x=1.0, y=0.5),
+    m.RadicMemory(
+        t=15.0,
+        plan_id=2,
+        active=((1.0, 0.5),),
+        blocked=((2.0, 0.5), (3.0, 0.5)),
+        floating=((2.0, 0.5),),
+        repulsors=((0.2, 0.1, 0.8),),
+    ),
+    m.RadicVectors(t=16.0, reactive=(0.5, -0.1), goal=(2.9, 0.4), result=(3.4, 0.3), q=0.7),
 ]
 
 

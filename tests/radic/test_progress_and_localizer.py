@@ -74,3 +74,25 @@ def test_stale_unmatched_and_lone_jumping_fixes_are_refused():
     assert nav.pose_map()[1:3] == pytest.approx((5.1, 0.0))
     assert not nav.on_localizer(3.0, math.nan, 0.0, 0.0)
     assert nav.fixes_refused == 5
+
+
+def test_the_memory_view_and_vectors_show_what_acts():
+    nav = NavigationRadic(
+        config=NavConfig(avoid_past=True, avoid_past_spacing=0.05),
+        geometry=GEOM,
+        start_pose=(1.0, 0.0, 0.0),
+    )
+    nav.keep_vectors = True
+    nav.on_encoders(0.0, 0, 0)
+    nav.submit_plan(t=0.0, plan_id=3, points=[(3.0, 0.0), (3.0, 2.0)])
+    n = round(0.1 * ticks_per_m())
+    for k in range(1, 4):
+        nav.on_encoders(0.1 * k, k * n, k * n)
+        nav.on_reactive(t=0.1 * k, v=0.2, w=0.0)
+    active, blocked, floating, repulsors = nav.memory_view()
+    assert active == [pytest.approx((3.0, 0.0))]  # map frame, the first plan point
+    assert blocked == [pytest.approx((3.0, 2.0))]
+    assert floating == [] and repulsors and all(0.0 < r[2] <= 1.0 for r in repulsors)
+    react, goal, result, q = nav.vectors
+    assert result == pytest.approx((react[0] + goal[0], react[1] + goal[1]))
+    assert goal[0] > 0.0 and q == 1.0  # the goal ahead pulls forward; no range data
