@@ -48,10 +48,24 @@ Record = dict[str, Any]
 SEEDS_FILE = Path(__file__).resolve().with_name("clutter_seeds.toml")
 """The benchmark's seeds (``seeds = [...]``)."""
 
-MODES = {"hybrid": "radic", "baseline": "baseline"}
-"""``run_all.py`` mode -> system label (the key of ``DEFAULT_RTF``)."""
+MODES = {"hybrid": "radic", "baseline": "baseline", "hybrid-localized": "radic-loc"}
+"""``run_all.py`` mode -> system label (the key of ``DEFAULT_RTF``; RADIC's for radic-loc)."""
 
-NAMES = {"radic": "RADIC", "baseline": "baseline"}
+DEFAULT_MODES = ("hybrid", "baseline")
+"""The systems a run compares unless ``--only`` or ``--localized`` says otherwise."""
+
+SYSTEMS = ("radic", "radic-loc", "baseline")
+"""Report order."""
+
+NAMES = {"radic": "RADIC", "radic-loc": "RADIC + localizer", "baseline": "baseline"}
+
+NAVIGATION_COMPONENTS = {
+    "radic": ("radic", "planner"),
+    "radic-loc": ("radic", "planner", "localizer"),
+    "baseline": ("baseline",),
+}
+"""The components that navigate, per system: their CPU is the cost the paper compares
+(the simulator and the reactive layer are the same for every system or not navigation)."""
 
 WORST = 5
 """Worlds in ``clutter_worst.png``."""
@@ -251,14 +265,15 @@ def world_table(records: list[Record]) -> str:
     """Per world: kind, ideal length, and per system success, time, distance, distance /
     ideal; the time ratio RADIC / baseline."""
     groups = by_world(records)
-    systems = [s for s in ("radic", "baseline") if any(s in g for g in groups.values())]
+    systems = [s for s in SYSTEMS if any(s in g for g in groups.values())]
     head = "| world | kind | ideal (m) |"
     rule = "|---|---|---|"
     for s in systems:
         name = NAMES[s]
         head += f" {name} success | {name} time (s) | {name} dist (m) | {name} dist/ideal |"
         rule += "---|---|---|---|"
-    if len(systems) == 2:
+    ratio = "radic" in systems and "baseline" in systems
+    if ratio:
         head += " time ratio RADIC/baseline |"
         rule += "---|"
     lines = [head, rule]
@@ -277,7 +292,7 @@ def world_table(records: list[Record]) -> str:
                 f" {ok} | {_f(_num(summ, 'sim_time_s'), 1)} | {_f(dist)} "
                 f"| {_f(dist / ideal if ideal > 0 else math.nan)} |"
             )
-        if len(systems) == 2:
+        if ratio:
             row += f" {_f(time_ratio(runs))} |"
         lines.append(row)
     return "\n".join(lines)
@@ -292,7 +307,7 @@ def summary_table(records: list[Record]) -> str:
         "| median dist (m) | max dist (m) | median dist/ideal | CPU % per component (median) |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for s in ("radic", "baseline"):
+    for s in SYSTEMS:
         runs = [g[s] for g in groups.values() if s in g]
         if not runs:
             continue
@@ -340,6 +355,39 @@ def ratio_line(records: list[Record]) -> str:
     )
 
 
+def navigation_cpu(summary: dict[str, Any], system: str) -> float:
+    """CPU % of one core of the components that navigate in ``system`` (see
+    :data:`NAVIGATION_COMPONENTS`), summed; NaN when the summary has none of them."""
+    cpu = summary.get("cpu_percent") or {}
+    parts = [float(cpu[c]) for c in NAVIGATION_COMPONENTS[system] if c in cpu]
+    return sum(parts) if parts else math.nan
+
+
+def cost_line(records: list[Record]) -> str:
+    """The paper's point about cost: each system's navigation CPU (median over its runs)
+    beside the baseline's."""
+    groups = by_world(records)
+    med = {}
+    for s in SYSTEMS:
+        vals = [navigation_cpu(g[s]["summary"], s) for g in groups.values() if s in g]
+        vals = [v for v in vals if math.isfinite(v)]
+        if vals:
+            med[s] = _median(vals)
+    if not med:
+        return "Navigation CPU: n/a."
+    parts = [
+        f"{NAMES[s]} ({' + '.join(NAVIGATION_COMPONENTS[s])}) {_f(v, 1)} %" for s, v in med.items()
+    ]
+    line = "Navigation CPU, median % of one core: " + "; ".join(parts)
+    if "baseline" in med and med["baseline"] > 0:
+        ratios = [
+            f"{NAMES[s]} {_f(v / med['baseline'])}x" for s, v in med.items() if s != "baseline"
+        ]
+        if ratios:
+            line += "; of the baseline's: " + ", ".join(ratios)
+    return line + "."
+
+
 def markdown(records: list[Record]) -> str:
     """The whole report: the per-world table, the summary, the time ratio."""
     rtfs = sorted({float(r["rtf"]) for r in records if "rtf" in r})
@@ -353,8 +401,8 @@ def markdown(records: list[Record]) -> str:
             "and the ground truth passed every plan point in order (truth_reached == total). "
             "Arrived: no contact and the last true position within the navigator's tolerance "
             f"(RADIC 0.15 m, baseline 0.4 m) + {ARRIVE_SLACK_M:g} m of the goal; a plan "
-            "point RADIC moved clear of a box is never counted by the ground truth, so RADIC "
-            "can arrive without success. "
+            "point RADIC moved clear of a box (a `moved` event) is never counted by the ground "
+            "truth, so RADIC can arrive without success. "
             "Times are sim seconds from the first motion. Medians and maxima of time and "
             "distance are over arrived runs; CPU is % of one core (CPU s per sim s x 100).\n",
             "## Per world\n",
@@ -364,6 +412,8 @@ def markdown(records: list[Record]) -> str:
             summary_table(records),
             "",
             ratio_line(records),
+            "",
+            cost_line(records),
             "",
             f"Real-time factors: {', '.join(f'{x:g}' for x in rtfs) or 'n/a'}; "
             f"overrides: {', '.join(sets) or 'none'}.",
@@ -500,6 +550,11 @@ def parse_args(argv: list[str] | None, default_rtf: dict[str, float]) -> argpars
     )
     p.add_argument("--only", choices=sorted(MODES), help="run one system only")
     p.add_argument(
+        "--localized",
+        action="store_true",
+        help="also run hybrid-localized (RADIC with the Monte Carlo localizer component)",
+    )
+    p.add_argument(
         "--set",
         action="append",
         default=[],
@@ -544,7 +599,11 @@ def main(argv: list[str] | None = None, *, default_rtf: dict[str, float] | None 
     except ScenarioError as exc:
         print(f"experiments clutter: error: {exc}", file=sys.stderr)
         return 2
-    modes = [args.only] if args.only else list(MODES)
+    modes = (
+        [args.only]
+        if args.only
+        else [*DEFAULT_MODES, *(["hybrid-localized"] if args.localized else [])]
+    )
     total = len(generated) * len(modes)
     print(f"experiments clutter: {total} runs -> {folder}", file=sys.stderr)
     bar = Progress(total=total, stream=sys.stderr)
@@ -554,7 +613,7 @@ def main(argv: list[str] | None = None, *, default_rtf: dict[str, float] | None 
             for mode in modes:
                 label = f"{world.name} {mode}"
                 bar.show(label)
-                rtf = args.rtf or rtfs[MODES[mode]]
+                rtf = args.rtf or rtfs.get(MODES[mode], rtfs["radic"])
                 rec = run_world(
                     world, file, mode, rtf=rtf, folder=folder, sets=tuple(args.set), log=log
                 )

@@ -22,6 +22,9 @@ from protocol.messages import Plan, PlannerEvent, RadicEvent, RadicStatus, Truth
 SEEN_PLANS = 64
 """Plans (and foreign rejections) remembered by id: a flood of strangers' plans stays small."""
 
+EARLY_EVENTS = 100_000
+"""Events held at most per plan not followed yet (a navigator's largest plan)."""
+
 MIN_MOTION_M = 0.05
 """A run whose robot travelled less than this [m] (ground truth) did nothing: not ok."""
 
@@ -77,6 +80,10 @@ class Progress:
     """Planner failures once a plan of ours was under way (recorded, not fatal)."""
     ended: dict[int, str] = field(default_factory=dict)
     """Plan id -> ``superseded`` or ``cancelled`` with its reason, for our plans."""
+    early: dict[int, list[RadicEvent]] = field(default_factory=dict)
+    """Progress events of plans not followed yet, by id (the newest :data:`SEEN_PLANS`):
+    the navigator may reach a replanned path's first point before the planner's
+    ``planned`` event makes the plan ours; following it replays them."""
     trajectory: list[tuple[float, float, float, float]] = field(default_factory=list)
     events: list[dict[str, Any]] = field(default_factory=list)
     estimates: list[tuple[float, float, float, float]] = field(default_factory=list)
@@ -145,6 +152,8 @@ class Progress:
             self.reached.clear()
             self.moved.clear()
             self.skipped.clear()
+            for msg in self.early.pop(plan_id, []):
+                self._progress(msg)
         if plan_id in self.seen:
             self.points = self.seen[plan_id]
 
@@ -194,7 +203,17 @@ class Progress:
                 self.ended[msg.plan_id] = f"plan {msg.plan_id} {msg.kind}: {msg.reason}"
             return
         if self.plan_id is not None and msg.plan_id != self.plan_id:
+            if msg.plan_id > self.plan_id:  # a newer plan, perhaps ours soon
+                held = self.early.setdefault(msg.plan_id, [])
+                if len(held) < EARLY_EVENTS:  # a stranger's flood stays bounded
+                    held.append(msg)
+                while len(self.early) > SEEN_PLANS:
+                    self.early.pop(next(iter(self.early)))
             return
+        self._progress(msg)
+
+    def _progress(self, msg: RadicEvent) -> None:
+        """A progress event (reached, moved, skipped, done) of the followed plan."""
         if msg.kind == "reached" and msg.index is not None:
             self.reached.add(msg.index)
         elif msg.kind == "moved" and msg.index is not None:

@@ -42,7 +42,7 @@ frame, REP-103)::
     goal = "kitchen"                 # optional: a place name or [x, y]
     speed = 0.2
     epsilon = 0.15
-    floating_points = false
+    floating_points = false          # default false (see TaskSpec)
     goal_timeout = 30                # optional
     avoid_past = false
     time_limit = 300
@@ -182,7 +182,16 @@ class RobotSpec:
 class TaskSpec:
     """The task: plan ``points`` [m] (map frame) and/or a ``goal`` (place name or (x, y)),
     ``speed`` [m/s], ``epsilon`` [m] (within), ``floating_points``, ``goal_timeout`` [s] or
-    None, ``avoid_past``, ``time_limit`` [s of sim time]."""
+    None, ``avoid_past``, ``time_limit`` [s of sim time].
+
+    Floating points (§4.3.3), avoid-past and goal timeouts are off unless a scenario
+    says otherwise. Measured on the 20 generated clutter worlds (hybrid, rtf 8):
+    floating points on, 15/20 successes, median distance 1.26x the ideal (off: 15/20,
+    1.37x), but in one of 8 hybrid office runs to the kitchen with them on the robot
+    did not finish, a regression not yet understood, so they stay opt-in
+    (``--set floating_points=true``); avoid-past on as well made the clutter runs
+    longer (median time ~111 s against ~80 s over the first 12 worlds) with no more
+    successes; a goal timeout skips a point, which no success allows."""
 
     points: tuple[Point, ...] | None = None
     goal: str | Point | None = None

@@ -131,6 +131,8 @@ class PlannerConfig:
             map [s sim time].
         known_margin: sensed points this near a known obstacle or the map's edge are
             taken for it and left out [m].
+        skip_near: leading plan points this near the start are left out (unless the
+            start was snapped out of the inflated map) [m].
     """
 
     resolution: float = 0.1
@@ -142,6 +144,7 @@ class PlannerConfig:
     speed: float | None = None
     sensed_ttl: float = 30.0
     known_margin: float = 0.15
+    skip_near: float = 0.3
 
     def __post_init__(self) -> None:
         for name in ("include_unknown", "thin"):
@@ -155,6 +158,7 @@ class PlannerConfig:
             ("start_snap", False),
             ("sensed_ttl", True),
             ("known_margin", False),
+            ("skip_near", False),
         ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float):
@@ -495,6 +499,12 @@ class GridPlanner:
         body = sent[1:-1] if len(sent) >= 2 else []
         # Rounded to 1 um so that cell centres print as 1.65, not 1.6500000000000001.
         points = [_round(self.grid.cell_to_world(ix, iy)) for ix, iy in body]
+        if snapped == s_cell:
+            # Cells next to the robot say nothing a navigator needs (it is already there)
+            # and, replanning on the move, may lie just behind it.
+            near = self.config.skip_near
+            while points and math.hypot(points[0][0] - sx, points[0][1] - sy) < near:
+                points.pop(0)
         points.append((gx, gy))
         return PlanResult(
             points=tuple(points),

@@ -117,6 +117,9 @@ def test_report_tables() -> None:
     assert "Median time ratio RADIC / baseline: 1.50 over the 3 world(s)" in md
     assert "both succeeded in 2" in md
     assert "Real-time factors: 4, 8" in md
+    # the cost: radic + planner (3.0 + 0.2) beside the baseline's 9.0
+    assert "RADIC (radic + planner) 3.2 %; baseline (baseline) 9.0 %" in md
+    assert "of the baseline's: RADIC 0.36x" in md
 
 
 def test_report_with_one_system() -> None:

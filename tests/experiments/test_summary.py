@@ -206,3 +206,19 @@ def test_a_spoofed_clock_cannot_move_the_referees_sim_time() -> None:
     assert p.on_clock(10.75, wall=100.3, rtf=2.0)  # 0.3 s of wall at rtf 2, with slack
     assert p.on_clock(10.6, wall=100.4, rtf=2.0)  # a restarted simulator rewinds a little
     assert p.t_sim == 10.6
+
+
+def test_progress_of_a_replan_reported_before_its_announcement_is_kept() -> None:
+    # The navigator reaches a replanned path's first point before the planner's
+    # ``planned`` event arrives: the event is held, and counted once the plan is ours.
+    p = _moved(Progress(points=((1.0, 0.0),)), 1.0)
+    p.own(1)
+    p.on_event(RadicEvent(t=0.2, plan_id=2, kind="reached", index=0))
+    p.on_event(RadicEvent(t=0.2, plan_id=7, kind="done"))  # a stranger's: held, never used
+    assert p.reached == set()
+    p.own(2)
+    assert p.plan_id == 2 and p.reached == {0} and not p.done
+    p.on_event(RadicEvent(t=0.5, plan_id=2, kind="moved", index=1, x=1.0, y=0.1))
+    p.on_event(RadicEvent(t=0.5, plan_id=2, kind="done"))
+    s = p.summary("hybrid", {}, None)
+    assert s["reached"] == 2 and s["moved"] == 1 and p.done

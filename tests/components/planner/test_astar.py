@@ -208,10 +208,17 @@ def test_planner_snaps_a_start_near_a_wall_out_of_the_inflation():
 
 
 def test_plan_without_thinning_sends_every_cell_but_the_start():
-    planner = GridPlanner(world=ROOM, config=PlannerConfig(thin=False))
+    planner = GridPlanner(world=ROOM, config=PlannerConfig(thin=False, skip_near=0.0))
     res = planner.plan((1.0, 0.5), (2.0, 0.5))
     assert len(res.points) == len(res.cells) - 1
     assert res.cost == pytest.approx(1.0)
+
+
+def test_plan_leaves_out_points_next_to_the_robot():
+    planner = GridPlanner(world=ROOM, config=PlannerConfig(thin=False, skip_near=0.3))
+    res = planner.plan((1.0, 0.5), (2.0, 0.5))
+    assert all(math.dist(p, (1.0, 0.5)) >= 0.3 for p in res.points)
+    assert len(res.points) == len(res.cells) - 3 and res.points[-1] == (2.0, 0.5)
 
 
 def test_fixed_plan_validates_points():
