@@ -30,13 +30,16 @@ import json
 import logging
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from launcher.description import (
     LaunchError,
+    add_components,
     apply_swaps,
     builtin_modes,
+    load_extra,
     load_launch_file,
     load_mode,
 )
@@ -154,7 +157,22 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--record",
         type=Path,
         metavar="FILE",
-        help="write the run (truth trajectory, events, CPU series, summary) as JSON",
+        help="FILE.mcap: record every bus message and the viewer's Foxglove channels as MCAP "
+        "(adds the viewer, serving only with --view); any other name (FILE.json): write the "
+        "run (truth trajectory, events, CPU series, summary) as JSON",
+    )
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help="add the viewer: a Foxglove WebSocket server on 127.0.0.1 (open "
+        "ws://127.0.0.1:8765 in the Foxglove app; layout: components/viewer/layout.json)",
+    )
+    p.add_argument(
+        "--view-port",
+        type=int,
+        default=8765,
+        metavar="PORT",
+        help="the viewer's WebSocket port (default: %(default)s)",
     )
     p.add_argument("--list", action="store_true", help="print the resolved launch plan and exit")
     p.add_argument(
@@ -168,6 +186,17 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def _positive(value: float, flag: str, unit: str = "") -> None:
     if not (math.isfinite(value) and value > 0):
         raise LaunchError(f"{flag} must be a positive number{unit}, got {value}")
+
+
+def viewer_components(args: argparse.Namespace, mcap: bool) -> tuple[Any, ...]:
+    """The viewer fragment (``launch/extras/viewer.toml``) with the flags ``--view``,
+    ``--view-port`` and ``--record FILE.mcap`` ask of it."""
+    if not 0 < args.view_port < 65536:
+        raise LaunchError(f"--view-port must be in 1..65535, got {args.view_port}")
+    extra = ["--port", str(args.view_port)] if args.view else ["--no-server"]
+    if mcap:
+        extra += ["--record", str(args.record.resolve())]  # children run in the repo root
+    return tuple(replace(c, command=(*c.command, *extra)) for c in load_extra("viewer"))
 
 
 def resolve(args: argparse.Namespace) -> tuple[Options, Any]:
@@ -192,6 +221,9 @@ def resolve(args: argparse.Namespace) -> tuple[Options, Any]:
         raise LaunchError(f"--checkpoint-dir {args.checkpoint_dir}: not a directory")
     launch = load_launch_file(args.launch) if args.launch is not None else load_mode(args.mode)
     launch = apply_swaps(launch, args.swap)
+    mcap = args.record is not None and args.record.suffix.lower() == ".mcap"
+    if args.view or mcap:
+        launch = add_components(launch, viewer_components(args, mcap))
     names = [c.name for c in launch.components]
     restart = set(names) if "all" in args.restart else set(args.restart)
     for flag, given in (("--restart", args.restart), ("--optional", args.optional)):
@@ -224,7 +256,8 @@ def resolve(args: argparse.Namespace) -> tuple[Options, Any]:
         wait_timeout=args.wait_timeout,
         grace=args.grace,
         time_limit=args.time_limit,
-        record=args.record,
+        record=None if mcap else args.record,
+        picture=args.record.with_suffix(".png") if args.record is not None else None,
         checkpoint_dir=args.checkpoint_dir,
         secure=args.secure,
     )

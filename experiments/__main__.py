@@ -2,6 +2,7 @@
 
     python -m experiments table2|table3|table4|all [--seeds 3] [--out results]
     python -m experiments clutter [--worlds 20] [--out DIR]   (see experiments/clutter.py)
+    python -m experiments plot run.mcap|run.json [--out X.png]   (see experiments/plot.py)
 
 Every run is a ``run_all.py`` invocation (simulator, layers, RADIC or the CARMEN-style
 baseline as separate processes). Each invocation writes a folder ``<out>/<timestamp>/`` with
@@ -46,7 +47,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "what",
         choices=[*TABLES, "all"],
         help="which table to reproduce ('clutter': the unknown-clutter benchmark, see "
-        "python -m experiments clutter --help)",
+        "python -m experiments clutter --help; 'plot': a run's picture, see "
+        "python -m experiments plot --help)",
     )
     p.add_argument("--seeds", type=int, default=3, help="runs per condition (default: 3)")
     p.add_argument("--first-seed", type=int, default=1, help="first seed (default: 1)")
@@ -148,6 +150,10 @@ def main(argv: list[str] | None = None) -> int:
         from experiments import clutter
 
         return clutter.main(argv[1:], default_rtf=DEFAULT_RTF)
+    if argv[:1] == ["plot"]:
+        from experiments import plot
+
+        return plot.main(argv[1:])
     args = parse_args(argv)
     conds = select(args)
     if not conds:

@@ -26,10 +26,17 @@ A launch file is TOML::
     alive = true                         # wait for its liveliness token
     reads = ["encoders"]                 # robot key leaves it uses (documentation as data)
     writes = ["cmd_vel"]
+    optional = false                     # true: its death does not end the run
+    start_first = false                  # true: started and alive before the others, and
+                                         # stopped after them (a recorder sees everything)
 
 The built-in modes are the files in ``launch/`` at the repository's root. Commands may use
 the placeholders ``{python}``, ``{bus}``, ``{scenario}``, ``{sets}``, ``{rtf}``, ``{robot}``,
 ``{connect}`` and ``{seed}`` (:func:`resolve_command`).
+
+An *extra* is a launch fragment in ``launch/extras/`` (only ``[[component]]`` tables) that
+the launcher adds to any mode on request (:func:`load_extra`, :func:`add_components`):
+``run_all.py --view`` and ``--record FILE.mcap`` add ``launch/extras/viewer.toml``.
 """
 
 from __future__ import annotations
@@ -48,6 +55,8 @@ from protocol import keys
 ROOT = Path(__file__).resolve().parent.parent
 LAUNCH_DIR = ROOT / "launch"
 """Where the built-in modes' launch files live."""
+EXTRAS_DIR = LAUNCH_DIR / "extras"
+"""Where the launch fragments that can be added to any mode live."""
 
 TASK_FORMS = ("goal", "plan", "none")
 JUDGES = ("events", "truth")
@@ -67,6 +76,9 @@ class Component:
     ``alive`` says whether the launcher waits for its ``@alive/<name>/<robot>`` token.
     ``reads`` and ``writes`` list the robot key leaves (``cmd_vel``, ``radic/events``, ...) it
     uses, before remapping: documentation as data, checked by the tests for every mode.
+    ``optional``: its death does not end the run (as ``--optional NAME``). ``start_first``:
+    it is started, and its liveliness awaited, before the other components, and stopped
+    after them, so that it sees every message of the run (a recorder).
     """
 
     name: str
@@ -75,6 +87,8 @@ class Component:
     alive: bool = True
     reads: tuple[str, ...] = ()
     writes: tuple[str, ...] = ()
+    optional: bool = False
+    start_first: bool = False
 
     def keys_used(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
         """(reads, writes) after this component's remaps."""
@@ -97,6 +111,8 @@ class Component:
             "alive": self.alive,
             "reads": list(self.reads),
             "writes": list(self.writes),
+            "optional": self.optional,
+            "start_first": self.start_first,
         }
 
 
@@ -278,7 +294,16 @@ def _components(tables: Any, path: str) -> tuple[Component, ...]:
         where = f"{path}: field 'component[{i}]"
         if not isinstance(tbl, dict):
             raise LaunchError(f"{where}': expected a table")
-        unknown = set(tbl) - {"name", "command", "remaps", "alive", "reads", "writes"}
+        unknown = set(tbl) - {
+            "name",
+            "command",
+            "remaps",
+            "alive",
+            "reads",
+            "writes",
+            "optional",
+            "start_first",
+        }
         if unknown:
             raise LaunchError(f"{where}.{sorted(unknown)[0]}': unknown field")
         name = tbl.get("name")
@@ -305,21 +330,51 @@ def _components(tables: Any, path: str) -> tuple[Component, ...]:
             isinstance(k, str) and isinstance(v, str) for k, v in remaps.items()
         ):
             raise LaunchError(f'{where}.remaps\': expected a table of FROM = "TO" strings')
-        alive = tbl.get("alive", True)
-        if not isinstance(alive, bool):
-            raise LaunchError(f"{where}.alive': expected true or false")
-        leaves = {}
+        flags: dict[str, bool] = {}
+        for fld, default in (("alive", True), ("optional", False), ("start_first", False)):
+            flags[fld] = tbl.get(fld, default)
+            if not isinstance(flags[fld], bool):
+                raise LaunchError(f"{where}.{fld}': expected true or false")
+        leaves: dict[str, tuple[str, ...]] = {}
         for fld in ("reads", "writes"):
             value = tbl.get(fld, [])
             if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
                 raise LaunchError(f"{where}.{fld}': expected a list of key leaves (strings)")
             leaves[fld] = tuple(value)
-        out.append(Component(name, tuple(command), dict(remaps), alive, **leaves))
+        out.append(
+            Component(
+                name,
+                tuple(command),
+                dict(remaps),
+                alive=flags["alive"],
+                reads=leaves["reads"],
+                writes=leaves["writes"],
+                optional=flags["optional"],
+                start_first=flags["start_first"],
+            )
+        )
     names = [c.name for c in out]
     dupes = {n for n in names if names.count(n) > 1}
     if dupes:
         raise LaunchError(f"{path}: field 'component.name': duplicate name {sorted(dupes)[0]!r}")
     return tuple(out)
+
+
+def load_extra(name: str) -> tuple[Component, ...]:
+    """The components of the launch fragment ``launch/extras/<name>.toml``."""
+    path = EXTRAS_DIR / f"{name}.toml"
+    if not path.is_file():
+        raise LaunchError(f"no launch fragment {name!r} ({path} does not exist)")
+    return load_launch_file(path).components
+
+
+def add_components(launch: Launch, extra: tuple[Component, ...]) -> Launch:
+    """``launch`` with the components ``extra`` appended; LaunchError on a name clash."""
+    names = {c.name for c in launch.components}
+    for comp in extra:
+        if comp.name in names:
+            raise LaunchError(f"component {comp.name!r} is already in this launch")
+    return replace(launch, components=(*launch.components, *extra))
 
 
 def apply_swaps(launch: Launch, swaps: list[str]) -> Launch:

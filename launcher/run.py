@@ -10,19 +10,20 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import math
 import shutil
 import signal
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from experiments import metrics
 from launcher.description import Context, Launch, LaunchError, check_runnable, resolve_command
 from launcher.referee import Progress
-from launcher.supervise import Child, Supervisor, say
+from launcher.supervise import Child, RunLog, Supervisor, make_run_folder, say
 from protocol import keys
 from protocol.bus import Fifo, Latest, RateLimitedLog, Subscription, ZenohBus
 from protocol.durable import CHECKPOINT_ENV
@@ -68,6 +69,9 @@ class Options:
     record: Path | None = None
     checkpoint_dir: Path | None = None
     secure: bool = False
+    picture: Path | None = None
+    """Where the run's picture goes (``--record FILE``: FILE.png); None: the run folder's
+    ``run.png`` for a run without ``--json`` (the demo), else no picture."""
 
 
 def task_message(launch: Launch, scenario: Any, t: float) -> tuple[str, Message] | None:
@@ -170,6 +174,7 @@ class Launcher:
         """Host the zenoh router in this process, unless ``--connect`` names one; make the
         run's directory (checkpoints, credentials) and give each child its environment."""
         self.run_dir = Path(tempfile.mkdtemp(prefix="radic-run-"))
+        self._open_run_folder()
         ckpt = self.opts.checkpoint_dir or self.run_dir / "checkpoints"
         ckpt.mkdir(parents=True, exist_ok=True)
         for child in self.children:
@@ -205,6 +210,7 @@ class Launcher:
         if self.run_dir is not None:
             shutil.rmtree(self.run_dir, ignore_errors=True)
             self.run_dir = None
+        self._close_run_folder()
 
     def _open_bus(self) -> ZenohBus:
         creds = self.secure.launcher_credentials() if self.secure is not None else None
@@ -225,10 +231,11 @@ class Launcher:
             loop.add_signal_handler(signum, on_signal, signum)
         self.bus = self._open_bus()
         subs = self._subscribe()
-        self.supervisor.start_all()
+        self.supervisor.start_all(first=True)  # those marked start_first; the rest when alive
         watchers = [
             asyncio.create_task(self._watch_children(stop)),
             asyncio.create_task(self._consume(subs)),
+            asyncio.create_task(self._observe_scene()),
         ]
         try:
             ready = asyncio.create_task(self._wait_ready())
@@ -257,6 +264,7 @@ class Launcher:
         summary = self.progress.summary(self.launch.name, self._cpu_percent(), self.failed)
         if self.opts.record is not None:
             self._write_record(summary)
+        self._finish_run_folder(summary)
         if self.bus is not None:
             await self.bus.aclose()
         self.cleanup()
@@ -279,6 +287,7 @@ class Launcher:
             "t_ready": self.t_ready_sim,
             "summary": summary,
             **self.progress.record(),
+            **self._scene_record(),
         }
         path = self.opts.record
         assert path is not None
@@ -338,9 +347,41 @@ class Launcher:
 
     async def _wait_ready(self) -> None:
         assert self.bus is not None
-        want = [(c.comp.name, self.opts.robot) for c in self.children if c.comp.alive]
+        first = [
+            (c.comp.name, self.opts.robot)
+            for c in self.children
+            if c.comp.alive and c.comp.start_first
+        ]
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.opts.wait_timeout
+        while first:  # a recorder is listening before anything else starts
+            try:
+                await self.bus.wait_alive(first, timeout=0.25)
+                break
+            except TimeoutError:
+                # an optional one that has exited is not waited for
+                first = [(n, r) for n, r in first if not self._gone_optional(n)]
+                if first and loop.time() > deadline:
+                    names = ", ".join(f"{n}/{r}" for n, r in first)
+                    raise TimeoutError(
+                        f"not alive after {self.opts.wait_timeout:.1f} s: {names}"
+                    ) from None
+        self.supervisor.start_all(first=False)
+        want = [
+            (c.comp.name, self.opts.robot)
+            for c in self.children
+            if c.comp.alive and not self._gone_optional(c.comp.name)
+        ]
         await self.bus.wait_alive(want, timeout=self.opts.wait_timeout)
         say(f"alive: {', '.join(c.comp.name for c in self.children)}")
+
+    def _gone_optional(self, name: str) -> bool:
+        """Whether component ``name`` may end without ending the run and has exited."""
+        for c in self.children:
+            if c.comp.name == name:
+                optional = c.comp.optional or name in self.opts.optional
+                return optional and c.proc is not None and c.proc.poll() is not None
+        return False
 
     def _issue_task(self) -> None:
         """Hand the scenario's task to the system over the wire, as a user would."""
@@ -436,3 +477,134 @@ class Launcher:
             child.comp.name: metrics.cpu_percent(child.cpu_used(), sim) if sim > 0 else 0.0
             for child in self.children
         }
+
+    # ---- the run's folder (logs, summary, picture) and what the picture needs ----------
+    # Issue 15, items 4-5; called from open_router, run, _write_record, _finish, cleanup.
+
+    run_folder: Path | None = None
+    """The run's persistent folder: ``<component>.log``, ``console.log``, ``summary.json``
+    and, without ``--record``, ``run.png`` (see :func:`launcher.supervise.make_run_folder`)."""
+    run_log: RunLog | None = None
+    _scene: _Scene | None = None
+
+    def _picture_path(self) -> Path | None:
+        """Where this run's picture goes (see :attr:`Options.picture`), or None."""
+        if self.opts.picture is not None:
+            if self.opts.picture == self.opts.record:  # --record run.png: keep the record
+                return self.opts.picture.with_name(self.opts.picture.name + ".png")
+            return self.opts.picture
+        if not self.opts.json and self.run_folder is not None:
+            return self.run_folder / "run.png"
+        return None
+
+    def _open_run_folder(self) -> None:
+        """Make the run's folder and send every child's output through its logs."""
+        try:
+            self.run_folder = make_run_folder(self.launch.name)
+        except OSError as exc:
+            say(f"no run folder, logs on the console only: {exc}")
+            return
+        # the launcher's latest sim/clock; 0 (none yet) prints as "-"
+        self.run_log = RunLog(self.run_folder, clock=lambda: self.progress.t_sim or None)
+        self.supervisor.attach_log(self.run_log)
+        say(f"run folder: {self.run_folder}")
+        if self._picture_path() is not None:
+            self._scene = _Scene()
+
+    async def _observe_scene(self) -> None:
+        """For the picture: where the truth touched something, and the pose estimate of a
+        component that serves ``pose`` (RADIC's queryable), asked every 0.5 s of sim
+        time (at most 10 times per wall second), so at most 2 queries per sim second."""
+        scene, bus = self._scene, self.bus
+        if scene is None or bus is None:
+            return
+        robot = self.opts.robot
+        serves_pose = any(keys.leaf(keys.pose) in c.keys_used()[1] for c in self.launch.components)
+
+        async def contacts() -> None:
+            last = 0
+            async for msg in bus.subscribe(keys.truth(robot), Truth, Fifo()):
+                if msg.collisions > last:
+                    scene.contacts.append((msg.t, msg.x, msg.y))
+                last = max(last, msg.collisions)
+
+        async def poses() -> None:
+            asked = -math.inf
+            while serves_pose:
+                await asyncio.sleep(0.1)
+                if self.progress.t_sim - asked < 0.5 or self.t_ready_sim is None:
+                    continue
+                asked = self.progress.t_sim
+                reply = await bus.request(keys.pose(robot), Pose, timeout=0.5)
+                if reply is not None and reply.frame == "map":
+                    scene.poses.append((reply.t, reply.x, reply.y, reply.theta))
+
+        await asyncio.gather(contacts(), poses())
+
+    def _scene_record(self) -> dict[str, Any]:
+        """The picture's extras for the JSON record: the world, the polled estimate, the
+        contacts (see :func:`experiments.picture.from_record`)."""
+        from experiments.picture import world_dict
+
+        extras: dict[str, Any] = {}
+        if self.scenario is not None:
+            extras["world"] = world_dict(self.scenario.world)
+        if self.launch.referee.estimate:
+            extras["estimate_label"] = f"estimate ({self.launch.referee.estimate})"
+        if self._scene is not None:
+            if self._scene.poses:
+                extras["estimates"] = {f"estimate ({keys.leaf(keys.pose)})": self._scene.poses}
+            extras["contacts"] = self._scene.contacts
+        return {"picture": extras}
+
+    def _finish_run_folder(self, summary: dict[str, Any]) -> None:
+        """Write ``summary.json`` into the run folder and draw the picture, if one is
+        wanted; a picture that cannot be drawn is reported, never fatal."""
+        if self.run_folder is not None:
+            try:
+                (self.run_folder / "summary.json").write_text(json.dumps(summary) + "\n")
+            except OSError as exc:
+                say(f"cannot write {self.run_folder / 'summary.json'}: {exc}")
+        path = self._picture_path()
+        if path is None:
+            return
+        from experiments.picture import draw, from_record
+
+        record = {
+            "mode": self.launch.name,
+            "scenario": self.opts.scenario_name,
+            "sets": list(self.opts.sets),
+            "summary": summary,
+            **self.progress.record(),
+            **self._scene_record(),
+        }
+        pic = from_record(record)
+        if pic.is_empty():
+            if self.opts.picture is not None:  # asked for by --record: say why there is none
+                say("no picture: nothing to draw (no world, no trajectory)")
+            return
+        try:
+            draw(pic, path)
+        except ImportError as exc:
+            say(f"no picture: {exc} (pip install -e '.[experiments]')")
+            return
+        except Exception as exc:  # noqa: BLE001 - a failed picture must not fail the run
+            say(f"no picture: {exc.__class__.__name__}: {exc}")
+            return
+        say(f"picture: {path}")
+
+    def _close_run_folder(self) -> None:
+        """Read the children's output to its end, close the logs, print where they are."""
+        if self.run_log is not None:
+            say(f"logs: {self.run_folder}")
+            self.run_log.close()
+            self.run_log = None
+
+
+@dataclass
+class _Scene:
+    """What the launcher gathers for the picture beyond the referee's record: estimated
+    poses (t, x, y, theta) [s, m, rad] and contacts (t, x, y) [s, m]."""
+
+    poses: list[tuple[float, float, float, float]] = field(default_factory=list)
+    contacts: list[tuple[float, float, float]] = field(default_factory=list)

@@ -3,7 +3,9 @@
 Both :class:`ZenohBus` and :class:`MemoryBus` offer the same face:
 
 * ``bus.publish(key, msg)`` sends a typed message (synchronous; zenoh's put does not block).
-  ``bus.matched(key)`` tells whether anyone subscribes to ``key`` right now.
+  ``bus.matched(key)`` tells whether anyone subscribes to ``key`` right now;
+  ``bus.matched(key, others=True)`` counts only other sessions' subscribers (for a passive
+  observer, whose own subscription must not count as demand).
 * ``bus.subscribe(key, MsgType, policy)`` returns a :class:`Subscription`, an async iterator of
   decoded messages. The zenoh callback only hands the raw bytes to the event loop with
   ``call_soon_threadsafe``; decoding, validation and queueing happen on the loop. A payload
@@ -12,6 +14,9 @@ Both :class:`ZenohBus` and :class:`MemoryBus` offer the same face:
 * Queueing follows the subscription's policy: :class:`Latest` keeps only the newest message
   (sensor streams a controller samples), :class:`DropOldest` keeps a bounded window, and
   :class:`Fifo` is lossless (plans, goals, events). Every drop is counted in ``sub.dropped``.
+* ``bus.queue()`` returns a :class:`SampleQueue`: raw samples on any number of key
+  expressions, held inside the transport until the owner drains them in a batch, from a
+  thread of its own (a recorder's path: no Python call per sample on zenoh's threads).
 * ``bus.serve(key, handler)`` answers queries: ``handler(payload_bytes_or_None) -> Message``
   runs on the loop. ``await bus.request(key, ReplyType, timeout=s)`` returns the first valid
   reply or None.
@@ -21,6 +26,12 @@ Both :class:`ZenohBus` and :class:`MemoryBus` offer the same face:
 
 Sessions are zenoh clients of the launcher's router (``tcp/127.0.0.1:7447``) with multicast
 scouting off, so nothing leaves loopback unless the user passes other endpoints.
+
+Every sample :meth:`ZenohBus.publish` sends, and every query reply, carries the zenoh
+encoding ``application/msgpack;<Type>`` (:func:`encoding_for`), naming the codec and the
+message class, so that generic zenoh tools (and ``python -m protocol.tools``) can tell what a
+payload is. The payload itself stays plain msgpack: a client that ignores encodings loses
+nothing. The encoding is set once per publisher, not per put.
 """
 
 from __future__ import annotations
@@ -43,11 +54,42 @@ log = logging.getLogger("protocol.bus")
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 """Where the launcher's router listens by default."""
 
+EXPRESS_DROPPABLE = False
+"""Whether droppable (CongestionControl.DROP) publishers are express. An express sample
+takes a whole batch of the link's transmission queue, which holds 2 batches per priority:
+a burst (a simulator tick's clock, encoders, sonar, scan) then waits for the first to be
+written, and after ``wait_before_drop`` (1 ms) is dropped. On this project's loaded 2-core
+machine express publishers lost up to 18 % of a 5000-sample burst, and recorders missed
+1-2 % of sim/clock and encoder ticks in real runs. Not express, a burst shares one batch at
+every hop (publisher, router, subscriber): the same bursts and runs lose nothing, the CPU of
+every component is the same or lower (fewer wake-ups), and zenoh still sends a lone sample
+at once (it holds samples back only while the link is busy, and at most 1 ms), so the
+latency at this bus's rates is the same. Larger queues (16 batches) did not help express
+samples; a 10 ms ``wait_before_drop`` helped but still lost some and blocks publishers."""
+
+MSGPACK_ENCODING = "application/msgpack"
+"""The media type of every payload on the bus; the zenoh encoding's schema names the type."""
+
 M = TypeVar("M", bound=Message)
 R = TypeVar("R", bound=Message)
 Handler = Callable[[bytes | None], Message]
 RawCallback = Callable[[str, bytes], None]
 """``callback(key, payload)``: one raw sample, as :meth:`ZenohBus.listen` delivers it."""
+
+
+class SampleQueue(Protocol):
+    """Raw samples on the key expressions added to it, kept in arrival order until
+    :meth:`drain`. ``add`` and the undeclare it returns may run on one thread while
+    ``drain`` runs on another."""
+
+    def add(self, key: str) -> Callable[[], None]:
+        """Queue the samples on ``key`` (a key expression) from now on; returns the call
+        that stops it."""
+        ...
+
+    def drain(self) -> list[tuple[str, bytes]]:
+        """Every ``(key, payload)`` queued since the last drain, oldest first."""
+        ...
 
 
 class BusError(RuntimeError):
@@ -326,6 +368,21 @@ class _BusBase:
             sub.close()
 
 
+def encoding_for(msg_type: type[Message]) -> str:
+    """The zenoh encoding of ``msg_type``'s samples: ``application/msgpack;CmdVel``."""
+    return f"{MSGPACK_ENCODING};{msg_type.__name__}"
+
+
+def schema_of(encoding: object) -> str | None:
+    """The message type named by a zenoh encoding (a string or ``zenoh.Encoding``) of the
+    form ``application/msgpack;<Type>``, or None for any other encoding."""
+    text = str(encoding)
+    media, sep, schema = text.partition(";")
+    if media != MSGPACK_ENCODING or not sep or not schema:
+        return None
+    return schema
+
+
 def _direct(callback: Callable[[Any], None]) -> Any:
     """Wrap a callback so zenoh calls it on its own thread, with no relay thread between."""
     import zenoh
@@ -373,7 +430,7 @@ class ZenohBus(_BusBase):
         super().__init__(component, robot, remaps)
         self._session = session
         self._loop = asyncio.get_running_loop()
-        self._publishers: dict[tuple[str, bool], Any] = {}
+        self._publishers: dict[tuple[str, type[Message] | None], Any] = {}
         self._declared: list[Any] = []
         self._token: Any = None
         self._live_sub: Any = None
@@ -381,7 +438,7 @@ class ZenohBus(_BusBase):
             collections.deque()
         )
         self._drain_scheduled = False
-        self._matching: dict[str, list[bool]] = {}
+        self._matching: dict[tuple[str, bool], list[bool]] = {}
 
     @classmethod
     def open(
@@ -442,40 +499,56 @@ class ZenohBus(_BusBase):
             except Exception:  # one bad hand-off must not lose the rest of the burst
                 log.exception("bus callback %s failed", getattr(fn, "__qualname__", fn))
 
-    def _publisher(self, key: str, reliable: bool) -> Any:
-        pub = self._publishers.get((key, reliable))
+    def _publisher(self, key: str, msg_type: type[Message] | None) -> Any:
+        """The publisher of ``msg_type`` on ``key`` (declared once, with its encoding);
+        ``msg_type`` None is a typeless, droppable one (for :meth:`matched`)."""
+        pub = self._publishers.get((key, msg_type))
         if pub is None:
             import zenoh
 
-            # express: send at once instead of batching, since control loops want latency.
-            # Plans, goals and events block rather than drop when the network is congested.
+            reliable = msg_type is not None and msg_type.__reliable__
+            extra = {} if msg_type is None else {"encoding": zenoh.Encoding(encoding_for(msg_type))}
+            # Plans, goals and events block rather than drop when the network is congested,
+            # and go express (each in a batch of its own, at once). Droppable streams are not
+            # express (see EXPRESS_DROPPABLE): zenoh batches them only when samples queue up.
             pub = self._session.declare_publisher(
                 key,
-                express=True,
+                express=True if reliable else EXPRESS_DROPPABLE,
                 congestion_control=zenoh.CongestionControl.BLOCK
                 if reliable
                 else zenoh.CongestionControl.DROP,
+                **extra,
             )
-            self._publishers[(key, reliable)] = pub
+            self._publishers[(key, msg_type)] = pub
         return pub
 
     def publish(self, key: str, msg: Message) -> None:
-        """Publish ``msg`` on ``key``."""
+        """Publish ``msg`` on ``key`` (encoding ``application/msgpack;<Type>``)."""
         if self._closed:
             raise BusError("bus is closed")
-        self._publisher(self.remap(key), msg.__reliable__).put(msg.encode())
+        self._publisher(self.remap(key), type(msg)).put(msg.encode())
 
-    def matched(self, key: str) -> bool:
+    def matched(self, key: str, *, others: bool = False) -> bool:
         """Whether any subscriber anywhere currently matches ``key`` (zenoh's matching
         status; it follows a new subscriber within milliseconds). A producer of an optional
-        stream can skip computing and sending it while nobody listens."""
+        stream can skip computing and sending it while nobody listens. With ``others``,
+        only subscribers of other sessions count (a probe publisher that may send to remote
+        sessions only), so that this session's own subscription to ``key`` does not."""
         if self._closed:
             return False
         key = self.remap(key)
-        state = self._matching.get(key)
+        state = self._matching.get((key, others))
         if state is None:
-            pub = self._publisher(key, False)
-            state = self._matching[key] = [False]
+            if others:
+                import zenoh
+
+                pub = self._session.declare_publisher(
+                    key, allowed_destination=zenoh.Locality.REMOTE
+                )
+                self._declared.append(pub)
+            else:
+                pub = self._publisher(key, None)
+            state = self._matching[(key, others)] = [False]
 
             def update(status: Any) -> None:
                 # Runs on a zenoh thread; replacing a list item is atomic under the GIL.
@@ -515,17 +588,35 @@ class ZenohBus(_BusBase):
     def listen(self, key: str, callback: RawCallback) -> Callable[[], None]:
         """Call ``callback(key, payload)`` for every sample on ``key``, directly on zenoh's
         thread (no hop to the loop, no decoding); returns the undeclare call. This is the
-        node runner's hot path: the callback must be quick and thread-safe."""
+        node runner's hot path: the callback must be quick and thread-safe. For a key
+        expression with wildcards (``robot/r1/**``) the callback gets each sample's own key,
+        as :class:`MemoryBus` gives it."""
         if self._closed:
             raise BusError("bus is closed")
         key = self.remap(key)
 
-        def on_sample(sample: Any) -> None:
-            callback(key, sample.payload.to_bytes())
+        if "*" in key:
+
+            def on_sample(sample: Any) -> None:
+                callback(str(sample.key_expr), sample.payload.to_bytes())
+
+        else:
+
+            def on_sample(sample: Any) -> None:
+                callback(key, sample.payload.to_bytes())
 
         zsub = self._session.declare_subscriber(key, _direct(on_sample))
         self._declared.append(zsub)
         return zsub.undeclare
+
+    def queue(self, capacity: int = 65536) -> SampleQueue:
+        """A :class:`SampleQueue` whose samples wait in zenoh (up to ``capacity`` per key
+        expression; then zenoh's receive thread waits) until drained."""
+        if self._closed:
+            raise BusError("bus is closed")
+        q = _ZenohSampleQueue(self._session, self.remap, capacity)
+        self._declared.append(q)
+        return q
 
     def serve(self, key: str, handler: Handler, *, direct: bool = False) -> None:
         """Answer queries on ``key`` with ``handler(payload)``: on the event loop, or with
@@ -536,7 +627,7 @@ class ZenohBus(_BusBase):
             try:
                 payload = query.payload.to_bytes() if query.payload is not None else None
                 reply = handler(payload)
-                query.reply(key, reply.encode())
+                query.reply(key, reply.encode(), encoding=encoding_for(type(reply)))
             except ProtocolError as exc:
                 self._on_invalid(key, exc)
             except Exception:
@@ -644,6 +735,64 @@ class ZenohBus(_BusBase):
             session.close()
 
 
+class _ZenohSampleQueue:
+    """A :class:`SampleQueue` over zenoh FIFO-channel subscribers (one per key expression).
+    Samples routed through a router carry its timestamp (routers stamp by default), so a
+    drain merges the subscribers' queues into the order the router received the samples
+    in; unstamped samples keep their subscriber's order."""
+
+    def __init__(self, session: Any, remap: Callable[[str], str], capacity: int) -> None:
+        self._session = session
+        self._remap = remap
+        self._capacity = capacity
+        self._subs: dict[int, Any] = {}
+        self._ids = 0
+
+    def add(self, key: str) -> Callable[[], None]:
+        """Queue ``key``'s samples; returns the undeclare call."""
+        import zenoh
+
+        zsub = self._session.declare_subscriber(
+            self._remap(key), zenoh.handlers.FifoChannel(self._capacity)
+        )
+        self._ids += 1
+        sub_id = self._ids
+        self._subs[sub_id] = zsub
+
+        def undeclare() -> None:
+            if self._subs.pop(sub_id, None) is not None:
+                zsub.undeclare()
+
+        return undeclare
+
+    def drain(self) -> list[tuple[str, bytes]]:
+        """Every queued sample, in the router's order (see the class docstring)."""
+        got: list[Any] = []
+        for zsub in list(self._subs.values()):
+            try:
+                while (sample := zsub.try_recv()) is not None:
+                    got.append(sample)
+            except Exception:  # undeclared meanwhile: its channel is closed
+                continue
+        if len(got) > 1 and len(self._subs) > 1:
+
+            def stamp(sample: Any) -> int:
+                ts = sample.timestamp
+                return ts.get_time_as_ntp64() if ts is not None else 0
+
+            got.sort(key=stamp)
+        return [(str(x.key_expr), x.payload.to_bytes()) for x in got]
+
+    def undeclare(self) -> None:
+        """Undeclare every subscriber (the bus does it on close)."""
+        for zsub in list(self._subs.values()):
+            try:
+                zsub.undeclare()
+            except Exception:
+                log.debug("undeclare failed", exc_info=True)
+        self._subs.clear()
+
+
 def key_matches(pattern: str, key: str) -> bool:
     """Whether ``key`` matches the key expression ``pattern`` (``*`` one chunk, ``**`` any)."""
     pat, parts = pattern.split("/"), key.split("/")
@@ -698,15 +847,16 @@ class MemoryBus(_BusBase):
         """Deliver raw bytes (malformed payloads included) to matching listeners."""
         self.network.deliver(self.remap(key), payload)
 
-    def matched(self, key: str) -> bool:
-        """Whether any listener of the network matches ``key``."""
-        return self.network.matched(self.remap(key))
+    def matched(self, key: str, *, others: bool = False) -> bool:
+        """Whether any listener of the network matches ``key`` (``others``: any listener
+        of another bus of the network)."""
+        return self.network.matched(self.remap(key), exclude=self if others else None)
 
     def listen(self, key: str, callback: RawCallback) -> Callable[[], None]:
         """Call ``callback(key, payload)`` for every payload published on ``key``."""
         if self._closed:
             raise BusError("bus is closed")
-        undeclare = self.network.add_listener(self.remap(key), callback)
+        undeclare = self.network.add_listener(self.remap(key), callback, owner=self)
         self._undeclares.append(undeclare)
         return undeclare
 
@@ -722,8 +872,15 @@ class MemoryBus(_BusBase):
         for :meth:`ZenohBus.subscribe`)."""
         key = self.remap(key)
         sub = self._new_sub(key, msg_type, policy or Latest(), on_invalid)
-        sub.attach(self.network.add_listener(key, sub.feed))
+        sub.attach(self.network.add_listener(key, sub.feed, owner=self))
         return sub
+
+    def queue(self, capacity: int = 65536) -> SampleQueue:
+        """A :class:`SampleQueue` fed by this network's deliveries (``capacity`` unused:
+        delivery is synchronous)."""
+        if self._closed:
+            raise BusError("bus is closed")
+        return _MemorySampleQueue(self)
 
     def serve(self, key: str, handler: Handler, *, direct: bool = False) -> None:
         """Answer queries on ``key`` with ``handler(payload)`` (``direct`` changes nothing
@@ -784,13 +941,32 @@ def _register(registry: list[T], entry: T) -> Callable[[], None]:
     return undeclare
 
 
+class _MemorySampleQueue:
+    """A :class:`SampleQueue` on a :class:`MemoryBus`: listeners that append to a list."""
+
+    def __init__(self, bus: MemoryBus) -> None:
+        self._bus = bus
+        self._items: collections.deque[tuple[str, bytes]] = collections.deque()
+
+    def add(self, key: str) -> Callable[[], None]:
+        """Queue ``key``'s payloads; returns the undo."""
+        return self._bus.listen(key, lambda k, p: self._items.append((k, p)))
+
+    def drain(self) -> list[tuple[str, bytes]]:
+        """Everything delivered since the last drain."""
+        out = []
+        while self._items:
+            out.append(self._items.popleft())
+        return out
+
+
 class MemoryNetwork:
     """The shared medium of several :class:`MemoryBus` instances: their listeners,
     queryables and liveliness tokens."""
 
     def __init__(self) -> None:
         self.alive: set[tuple[str, str]] = set()
-        self._listeners: list[tuple[str, RawCallback]] = []
+        self._listeners: list[tuple[str, RawCallback, object]] = []
         self._queryables: list[tuple[str, Handler]] = []
         self._watchers: list[Callable[[str, str, bool], None]] = []
 
@@ -812,21 +988,28 @@ class MemoryNetwork:
         for watcher in list(self._watchers):
             watcher(component, robot, alive)
 
-    def add_listener(self, pattern: str, callback: RawCallback) -> Callable[[], None]:
-        """Deliver payloads on keys matching ``pattern`` to ``callback``; returns the undo."""
-        return _register(self._listeners, (pattern, callback))
+    def add_listener(
+        self, pattern: str, callback: RawCallback, owner: object = None
+    ) -> Callable[[], None]:
+        """Deliver payloads on keys matching ``pattern`` to ``callback`` (registered by
+        ``owner``, a bus); returns the undo."""
+        return _register(self._listeners, (pattern, callback, owner))
 
     def add_queryable(self, pattern: str, handler: Handler) -> Callable[[], None]:
         """Answer queries matching ``pattern`` with ``handler``; returns the undo."""
         return _register(self._queryables, (pattern, handler))
 
-    def matched(self, key: str) -> bool:
-        """Whether any listener matches ``key``."""
-        return any(key_matches(pattern, key) for pattern, _ in self._listeners)
+    def matched(self, key: str, exclude: object = None) -> bool:
+        """Whether any listener matches ``key`` (not counting those of ``exclude``)."""
+        return any(
+            key_matches(pattern, key)
+            for pattern, _, owner in self._listeners
+            if exclude is None or owner is not exclude
+        )
 
     def deliver(self, key: str, payload: bytes) -> None:
         """Hand ``payload`` to every listener matching ``key``."""
-        for pattern, callback in list(self._listeners):
+        for pattern, callback, _ in list(self._listeners):
             if key_matches(pattern, key):
                 callback(key, payload)
 
@@ -861,8 +1044,8 @@ class Bus(Protocol):
         """Publish raw bytes on ``key``."""
         ...
 
-    def matched(self, key: str) -> bool:
-        """Whether anyone subscribes to ``key`` right now."""
+    def matched(self, key: str, *, others: bool = False) -> bool:
+        """Whether anyone (``others``: any other session) subscribes to ``key`` right now."""
         ...
 
     def listen(self, key: str, callback: RawCallback) -> Callable[[], None]:
@@ -878,6 +1061,10 @@ class Bus(Protocol):
         on_invalid: Callable[[str, ProtocolError], None] | None = None,
     ) -> Subscription[M]:
         """An async iterator of decoded messages on ``key``."""
+        ...
+
+    def queue(self, capacity: int = 65536) -> SampleQueue:
+        """Raw samples held until drained, for a consumer with a thread of its own."""
         ...
 
     def serve(self, key: str, handler: Handler, *, direct: bool = False) -> None:
