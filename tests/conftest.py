@@ -35,19 +35,30 @@ def spawn(log: Path, *args: str) -> subprocess.Popen:
 
 
 def stop_process(
-    proc: subprocess.Popen, timeout: float = 10.0, signum: int = signal.SIGTERM
+    proc: subprocess.Popen,
+    timeout: float = 10.0,
+    signum: int = signal.SIGTERM,
+    *,
+    close: bool = True,
 ) -> None:
-    """Send ``signum`` to the process group, then SIGKILL it if it has not exited in time."""
-    if proc.poll() is None:
-        try:
-            os.killpg(proc.pid, signum)
-        except ProcessLookupError:
-            return
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout)
+    """Send ``signum`` to the process group, then SIGKILL it if it has not exited in time;
+    with ``close``, close its pipes (a failed test must not leave them for a later test's
+    garbage collector to report)."""
+    try:
+        if proc.poll() is None:
+            try:
+                os.killpg(proc.pid, signum)
+            except ProcessLookupError:
+                return
+            try:
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout)
+    finally:
+        for pipe in (proc.stdin, proc.stdout, proc.stderr) if close else ():
+            if pipe is not None:
+                pipe.close()
 
 
 def stop_logged(proc: subprocess.Popen, log: Path, timeout: float = 15.0) -> str:

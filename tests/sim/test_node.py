@@ -250,7 +250,7 @@ async def test_sim_process_publishes_every_stream_at_its_rate(router: str):
         assert proc.poll() is None
     finally:
         await bus.aclose()
-        stop_process(proc, 10.0, signal.SIGINT)
+        stop_process(proc, 10.0, signal.SIGINT, close=False)
         if proc.stderr:
             err = proc.stderr.read()
             proc.stderr.close()
