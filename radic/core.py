@@ -44,6 +44,25 @@ where Fig. 2 is silent, stated once here:
   can only become active if all previous plan points have been visited"), which the
   lazy visit implements. For goals without conditions that can hold while blocked the
   two modes give the same result.
+* **Preemption happens between updates.** The deliberative layer may change M while
+  no update runs (an update's own loop refuses it: the lazy visit's heap holds seqs
+  and active goals): :meth:`GoalMemory.cancel` removes goals whose conditions did not
+  hold (their dependents keep the closure minus them, exactly as above; a plan is
+  cancelled by a predicate over its goals' values, :meth:`GoalMemory.cancel_where`);
+  :meth:`GoalMemory.insert_before` puts a new goal in front of a target (the new goal
+  takes over the target's direct blockers and the target is blocked by it, so the
+  target resumes once the new goal leaves M; repeated calls before the same target
+  queue a chain in call order); :meth:`GoalMemory.set_blockers` (and
+  ``add_blocker``/``remove_blocker``) rewrites one goal's *direct* blockers, and the
+  closures of the goals it blocks follow. Each of these validates first and leaves M
+  untouched when it raises :class:`GoalError` (unknown goal, self-blocking, cycle).
+  M's order is ``seq`` order; an insertion renumbers M (O(|M|), fine for the
+  deliberative layer's rate, and seqs stay dense ints, so the heap needs no float
+  ties). :class:`Radic`'s ``cancel``/``cancel_where`` report what they remove as
+  :class:`Removal` s with cause ``cancelled`` (neither a condition that held nor
+  ``superseded``), returned and also put at the front of the next update's
+  :attr:`Radic.removed`. :meth:`GoalMemory.extend` additionally accepts blockers
+  later in the same batch (the batch must then be acyclic) and is all-or-nothing.
 
 Exceptions::
 
@@ -56,6 +75,7 @@ from __future__ import annotations
 import heapq
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Any, Generic, Protocol, TypeVar, runtime_checkable
 
 __all__ = [
@@ -70,6 +90,7 @@ __all__ = [
     "Radic",
     "RadicError",
     "Removal",
+    "RemovalCause",
 ]
 
 V = TypeVar("V")
@@ -116,7 +137,7 @@ class Goal(Generic[V]):
     conditions: tuple[Condition, ...] = ()
     blocked_by: set[Goal[Any]] = field(default_factory=set)
     ordered: bool = True
-    seq: int = -1  # position in M, assigned on insertion (M's iteration order)
+    seq: int = -1  # position in M (M's order), assigned on insertion; insert_before renumbers
 
     @property
     def active(self) -> bool:
@@ -124,26 +145,47 @@ class Goal(Generic[V]):
         return not self.blocked_by
 
 
+class RemovalCause(StrEnum):
+    """Why a goal left M."""
+
+    MET = "met"  # one of its goal conditions held (Removal.condition)
+    SUPERSEDED = "superseded"  # the strategy retired it (a new plan replaced it)
+    CANCELLED = "cancelled"  # the deliberative layer cancelled it (Radic.cancel)
+
+
 @dataclass(frozen=True, slots=True)
 class Removal:
-    """A goal left M in an update: ``condition`` is the one that held, or None when a
-    strategy superseded it (e.g. a new plan replaced the old one)."""
+    """A goal left M: ``condition`` is the one that held, or None when a strategy
+    superseded it (e.g. a new plan replaced the old one) or the deliberative layer
+    cancelled it. ``cause`` tells the three apart; it defaults from ``condition``
+    (``MET`` with one, ``SUPERSEDED`` without), so ``Removal(g, None)`` keeps its meaning.
+    """
 
     goal: Goal[Any]
     condition: Condition | None
+    cause: RemovalCause = RemovalCause.MET
+
+    def __post_init__(self) -> None:
+        if self.condition is None and self.cause is RemovalCause.MET:
+            object.__setattr__(self, "cause", RemovalCause.SUPERSEDED)
+        elif self.condition is not None and self.cause is not RemovalCause.MET:
+            raise RadicError(f"a removal whose condition held has cause met, not {self.cause}")
 
     @property
     def reason(self) -> str:
-        """The condition's name, or ``"superseded"``."""
-        return self.condition.name if self.condition is not None else "superseded"
+        """The condition's name, or ``"superseded"`` / ``"cancelled"``."""
+        return self.condition.name if self.condition is not None else self.cause.value
 
 
 class GoalMemory:
     """M: the ordered goal memory with the blocking relation.
 
-    Iteration is in insertion order. Active goals (B_G empty) are tracked so the lazy
-    visit costs O(active). All operations except :meth:`blocking_goals` are O(1) or
-    O(degree) in the blocking relation.
+    Iteration is in M's order (insertion order, with :meth:`insert_before` placing a
+    goal in front of another); ``seq`` increases along it. Active goals (B_G empty) are
+    tracked so the lazy visit costs O(active). Operations are O(1) or O(degree) in the
+    blocking relation except :meth:`blocking_goals` (O(|B_G|)), :meth:`insert_before`
+    (O(|M|): renumbering), :meth:`set_blockers` when it adds a blocker (O(goals the
+    goal blocks): cycle check) and :meth:`check` (O(|M| + relation)).
     """
 
     def __init__(self) -> None:
@@ -151,6 +193,8 @@ class GoalMemory:
         self._active: dict[Goal[Any], None] = {}
         self._dependents: dict[Goal[Any], set[Goal[Any]]] = {}
         self._seq = 0
+        # True while Radic.update's loop runs: its heap holds seqs and active goals
+        self._visiting = False
 
     def __len__(self) -> int:
         return len(self._goals)
@@ -168,22 +212,41 @@ class GoalMemory:
         return sorted(self._active, key=_seq)
 
     def extend(self, goals: Iterable[Goal[Any]]) -> None:
-        """M <- M + goals. Each goal's ``blocked_by`` must already be set and refer to
-        goals in M or earlier in ``goals``."""
-        for g in goals:
-            if g in self._goals:
+        """M <- M + goals, appended in order. Each goal's ``blocked_by`` must already be
+        set and refer to goals in M or in ``goals`` (a later one too, as long as the
+        batch has no cycle). Raises GoalError, adding nothing, when a goal is already
+        in M (or twice in ``goals``), blocks itself, is blocked by a goal in neither,
+        or the batch has a cycle."""
+        batch = list(goals)
+        pos: dict[Goal[Any], int] = {}
+        for i, g in enumerate(batch):
+            if g in self._goals or g in pos:
                 raise GoalError("goal added to M twice")
+            pos[g] = i
+        forward = False
+        for i, g in enumerate(batch):
             if g in g.blocked_by:
                 raise GoalError("a goal cannot block itself")
             for b in g.blocked_by:
-                if b not in self._goals:
+                if b in self._goals:
+                    continue
+                j = pos.get(b)
+                if j is None:
                     raise GoalError("blocking goal is not in M")
+                if j > i:
+                    forward = True
+        # Blockers only in M or earlier in the batch cannot close a cycle.
+        if forward and _has_cycle(batch, pos):
+            raise GoalError("the new goals' blocking relation has a cycle")
+        dependents = self._dependents
+        for g in batch:
             g.seq = self._seq
             self._seq += 1
             self._goals[g] = None
-            self._dependents.setdefault(g, set())
+            dependents[g] = set()
+        for g in batch:
             for b in g.blocked_by:
-                self._dependents[b].add(g)
+                dependents[b].add(g)
             if not g.blocked_by:
                 self._active[g] = None
 
@@ -234,6 +297,170 @@ class GoalMemory:
         for g in gone:
             self.remove(g)
         return gone
+
+    def where(self, predicate: Callable[[Goal[Any]], bool]) -> list[Goal[Any]]:
+        """The goals of M satisfying ``predicate``, in M's order."""
+        return [g for g in self._goals if predicate(g)]
+
+    # --- preemption: the deliberative layer's changes, between updates
+
+    def _between_updates(self, what: str) -> None:
+        if self._visiting:
+            raise RadicError(f"{what} during an update's loop; call it between updates")
+
+    def cancel(self, goals: Iterable[Goal[Any]]) -> list[Goal[Any]]:
+        """M <- M - goals for goals whose conditions did not hold; like :meth:`remove`,
+        each goal they blocked keeps its B_G minus them. Returns the goals that became
+        active, in M's order. Raises GoalError, cancelling nothing, when one of
+        ``goals`` is not in M."""
+        self._between_updates("cancel")
+        gone = list(dict.fromkeys(goals))
+        for g in gone:
+            if g not in self._goals:
+                raise GoalError("cancelled goal is not in M")
+        became: list[Goal[Any]] = []
+        for g in sorted(gone, key=_seq):
+            became += self.remove(g)
+        # a goal freed by one cancellation may be cancelled by a later one
+        return sorted((g for g in became if g in self._goals), key=_seq)
+
+    def cancel_where(self, predicate: Callable[[Goal[Any]], bool]) -> list[Goal[Any]]:
+        """Cancel every goal satisfying ``predicate`` (e.g. a whole plan: for navigation
+        ``lambda g: g.ordered and g.value.plan_id == 3``); returns the goals that
+        became active, in M's order. :meth:`where` with the same predicate first gives
+        the goals it cancels."""
+        return self.cancel(self.where(predicate))
+
+    def insert_before(self, new_goal: Goal[Any], target: Goal[Any]) -> None:
+        """Put ``new_goal`` into M right in front of ``target`` (typically the active
+        goal): it takes over target's direct blockers and target is blocked by it, so
+        target is inactive until ``new_goal`` leaves M; in M's order ``new_goal`` sits
+        after the goals before target. Calling it again with the same target queues
+        the next goal behind the previous one (a chain in call order). O(|M|).
+
+        Raises GoalError, changing nothing, when target is not in M, ``new_goal``
+        already is, or ``new_goal.blocked_by`` is not empty (its blockers are
+        target's; use :meth:`set_blockers` afterwards for others)."""
+        self._between_updates("insert_before")
+        if target not in self._goals:
+            raise GoalError("insert_before: target is not in M")
+        if new_goal in self._goals or new_goal is target:
+            raise GoalError("goal added to M twice")
+        if new_goal.blocked_by:
+            raise GoalError("insert_before: the new goal's blocked_by must be empty")
+        dependents = self._dependents
+        inherited = target.blocked_by
+        for b in inherited:
+            dependents[b].discard(target)
+            dependents[b].add(new_goal)
+        new_goal.blocked_by = set(inherited)
+        dependents[new_goal] = {target}
+        target.blocked_by = {new_goal}
+        self._active.pop(target, None)
+        if not new_goal.blocked_by:
+            self._active[new_goal] = None
+        # dict order is M's order, so M is rebuilt; seqs stay dense and sorted along it
+        goals: dict[Goal[Any], None] = {}
+        n = 0
+        for g in self._goals:
+            if g is target:
+                new_goal.seq = n
+                goals[new_goal] = None
+                n += 1
+            g.seq = n
+            goals[g] = None
+            n += 1
+        self._goals = goals
+        self._seq = n
+
+    def set_blockers(self, goal: Goal[Any], blockers: Iterable[Goal[Any]]) -> list[Goal[Any]]:
+        """Make ``blockers`` the direct blocking goals of ``goal`` (both in M); B_G of
+        ``goal`` and of every goal it blocks becomes the closure of the new relation.
+        Returns ``[goal]`` when it became active, else ``[]``. Raises GoalError,
+        changing nothing, for a goal not in M, a goal blocking itself or a cycle."""
+        self._between_updates("set_blockers")
+        new = set(blockers)
+        if goal not in self._goals:
+            raise GoalError("set_blockers: goal is not in M")
+        if goal in new:
+            raise GoalError("a goal cannot block itself")
+        for b in new:
+            if b not in self._goals:
+                raise GoalError("blocking goal is not in M")
+        old = goal.blocked_by
+        added = new - old
+        if added and self._blocks_any(goal, added):
+            raise GoalError("set_blockers: the blocking relation would have a cycle")
+        dependents = self._dependents
+        for b in old - new:
+            dependents[b].discard(goal)
+        for b in added:
+            dependents[b].add(goal)
+        goal.blocked_by = new
+        if new:
+            self._active.pop(goal, None)
+            return []
+        if old:
+            self._active[goal] = None
+            return [goal]
+        return []
+
+    def add_blocker(self, goal: Goal[Any], blocker: Goal[Any]) -> None:
+        """``blocker`` joins the direct blocking goals of ``goal`` (see
+        :meth:`set_blockers`)."""
+        self.set_blockers(goal, goal.blocked_by | {blocker})
+
+    def remove_blocker(self, goal: Goal[Any], blocker: Goal[Any]) -> list[Goal[Any]]:
+        """``blocker`` stops blocking ``goal`` directly (see :meth:`set_blockers`; goals
+        that blocked ``goal`` only through ``blocker`` no longer do). Raises GoalError
+        when it is not a direct blocker of ``goal``."""
+        if goal not in self._goals or blocker not in goal.blocked_by:
+            raise GoalError("remove_blocker: not a direct blocking goal of the goal")
+        return self.set_blockers(goal, goal.blocked_by - {blocker})
+
+    def _blocks_any(self, goal: Goal[Any], others: set[Goal[Any]]) -> bool:
+        """True when ``goal`` is in B_G of one of ``others`` (a path of dependents)."""
+        seen: set[Goal[Any]] = set()
+        stack = [goal]
+        while stack:
+            g = stack.pop()
+            for d in self._dependents[g]:
+                if d in others:
+                    return True
+                if d not in seen:
+                    seen.add(d)
+                    stack.append(d)
+        return False
+
+    def check(self) -> None:
+        """Raise AssertionError naming the first broken invariant of M: active goals are
+        exactly those with B_G empty; blockers are in M; the dependents index mirrors
+        ``blocked_by``; the relation is acyclic; seqs are unique and increase along
+        M's order. O(|M| + relation); for tests, never called by the core."""
+        goals = self._goals
+        prev = None
+        for g in goals:
+            if prev is not None and not prev < g.seq:
+                raise AssertionError(f"seq {g.seq} follows {prev} in M's order")
+            prev = g.seq
+        if prev is not None and self._seq <= prev:
+            raise AssertionError(f"next seq {self._seq} is not after the last {prev}")
+        active = {g for g in goals if not g.blocked_by}
+        if set(self._active) != active:
+            raise AssertionError("the active set is not {G in M : B_G = {}}")
+        if set(self._dependents) != set(goals):
+            raise AssertionError("the dependents index has entries for goals not in M")
+        expected: dict[Goal[Any], set[Goal[Any]]] = {g: set() for g in goals}
+        for g in goals:
+            for b in g.blocked_by:
+                if b not in goals:
+                    raise AssertionError(f"goal seq {g.seq} is blocked by a goal not in M")
+                expected[b].add(g)
+        for b, deps in expected.items():
+            if self._dependents[b] != deps:
+                raise AssertionError(f"dependents of goal seq {b.seq} do not mirror blocked_by")
+        if _has_cycle(list(goals), {g: i for i, g in enumerate(goals)}):
+            raise AssertionError("the blocking relation has a cycle")
 
 
 class GoalStrategy(Protocol):
@@ -344,12 +571,38 @@ def _seq(goal: Goal[Any]) -> int:
     return goal.seq
 
 
+def _has_cycle(goals: Sequence[Goal[Any]], pos: dict[Goal[Any], int]) -> bool:
+    """True when the blocking relation restricted to ``goals`` (``pos``: their index)
+    has a cycle (Kahn's algorithm)."""
+    indegree = [0] * len(goals)
+    blocks: list[list[int]] = [[] for _ in goals]
+    for i, g in enumerate(goals):
+        for b in g.blocked_by:
+            j = pos.get(b)
+            if j is not None:
+                indegree[i] += 1
+                blocks[j].append(i)
+    ready = [i for i, n in enumerate(indegree) if n == 0]
+    done = 0
+    while ready:
+        i = ready.pop()
+        done += 1
+        for k in blocks[i]:
+            indegree[k] -= 1
+            if indegree[k] == 0:
+                ready.append(k)
+    return done < len(goals)
+
+
 class Radic:
     """updateRADIC with its static memory (M, currentState, oldState).
 
     ``update`` runs Fig. 2 once and returns the action. Goals that left M during the
     last update are in :attr:`removed` (conditions that held, or superseded by the
-    strategy), for the caller to turn into events.
+    strategy), for the caller to turn into events; it starts with the goals the
+    deliberative layer cancelled since the update before (:meth:`cancel`). Between
+    updates, :meth:`cancel`, :meth:`cancel_where`, :meth:`insert_before` and
+    :meth:`set_blockers` preempt (module docstring).
     """
 
     def __init__(self, *, adapter: Adapter) -> None:
@@ -359,34 +612,67 @@ class Radic:
         self.current_state: Any = None
         self.old_state: Any = None
         self.removed: list[Removal] = []
+        self._cancelled: list[Removal] = []
+
+    def cancel(self, goals: Iterable[Goal[Any]]) -> list[Removal]:
+        """Cancel ``goals`` (all in M; see :meth:`GoalMemory.cancel`) and return their
+        removals (cause ``cancelled``) in M's order. The same removals open the next
+        update's :attr:`removed`: a caller turns either into events, not both."""
+        gone = list(dict.fromkeys(goals))
+        self.memory.cancel(gone)
+        removals = [Removal(g, None, RemovalCause.CANCELLED) for g in sorted(gone, key=_seq)]
+        self._cancelled += removals
+        return removals
+
+    def cancel_where(self, predicate: Callable[[Goal[Any]], bool]) -> list[Removal]:
+        """Cancel every goal of M satisfying ``predicate`` (e.g. a whole plan); see
+        :meth:`cancel`. With nothing matching, nothing happens and ``[]`` is returned."""
+        return self.cancel(self.memory.where(predicate))
+
+    def insert_before(self, new_goal: Goal[Any], target: Goal[Any]) -> None:
+        """Put ``new_goal`` (built by the adapter, with its C_G) in front of ``target``:
+        it acts instead of target from the next update until it leaves M (see
+        :meth:`GoalMemory.insert_before`)."""
+        self.memory.insert_before(new_goal, target)
+
+    def set_blockers(self, goal: Goal[Any], blockers: Iterable[Goal[Any]]) -> list[Goal[Any]]:
+        """Change the direct blocking goals of ``goal`` (see
+        :meth:`GoalMemory.set_blockers`); returns ``[goal]`` when it became active."""
+        return self.memory.set_blockers(goal, blockers)
 
     def update(self, r_out: Any, s_change: Any, d_goals: Any, g_strat: GoalStrategy) -> Any:
         """One call of updateRADIC(R-out, S-change, D-goals, G-strat) -> action."""
         ad = self.adapter
-        removed: list[Removal] = []
+        removed = list(self._cancelled)  # cleared once the update has run
         new = list(ad.convert_goal(d_goals, g_strat, self.current_state))
         if new:
             for g in g_strat.relate(new, self.memory):
-                removed.append(Removal(g, None))
+                removed.append(Removal(g, None, RemovalCause.SUPERSEDED))
             self.memory.extend(new)
         self.old_state = self.current_state
         self.current_state = ad.update_state(self.old_state, s_change)
         state = self.current_state
         action = ad.default_action(r_out)
-        for g in self._visit(g_strat.evaluate_blocked):
-            held = None
-            for c in g.conditions:
-                if c(g, state):
-                    held = c
-                    break
-            if held is not None:
-                self._newly_active.extend(self.memory.remove(g))
-                removed.append(Removal(g, held))
-                continue
-            g.value = ad.update_goal(g, r_out, s_change, state)
-            if not g.blocked_by:
-                action = ad.choose_action(g, action)
+        memory = self.memory
+        memory._visiting = True
+        try:
+            for g in self._visit(g_strat.evaluate_blocked):
+                held = None
+                for c in g.conditions:
+                    if c(g, state):
+                        held = c
+                        break
+                if held is not None:
+                    self._newly_active.extend(memory.remove(g))
+                    removed.append(Removal(g, held))
+                    continue
+                g.value = ad.update_goal(g, r_out, s_change, state)
+                if not g.blocked_by:
+                    action = ad.choose_action(g, action)
+        finally:
+            memory._visiting = False
         self.removed = removed
+        self._cancelled = []
         return action
 
     def _visit(self, evaluate_blocked: bool) -> Iterator[Goal[Any]]:
