@@ -109,6 +109,19 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     p.add_argument("--robot", default=keys.DEFAULT_ROBOT, help="robot id (default: %(default)s)")
     p.add_argument(
+        "--robots",
+        type=int,
+        metavar="N",
+        help="a fleet: replicate the scenario's robot N times with spread-out starts and "
+        "goals (as --set robots=N); each robot gets its own robot-scoped components",
+    )
+    p.add_argument(
+        "--only",
+        metavar="NAMES",
+        help="start only these components (comma-separated), hosting the router or with "
+        "--connect; wait for the others' liveliness, which another launcher provides",
+    )
+    p.add_argument(
         "--port",
         type=int,
         default=7447,
@@ -216,6 +229,20 @@ def resolve(args: argparse.Namespace) -> tuple[Options, Any]:
         raise LaunchError(f"--record {args.record}: expected a file name, got a directory")
     if args.secure and args.connect:
         raise LaunchError("--secure makes the run's own router: it cannot be used with --connect")
+    if args.secure and args.only is not None:
+        raise LaunchError("--secure gives credentials to its own children only: not with --only")
+    only = None
+    if args.only is not None:
+        only = tuple(n.strip() for n in args.only.split(",") if n.strip())
+        if not only:
+            raise LaunchError("--only: expected one or more component names, comma-separated")
+    sets = list(args.sets)
+    if args.robots is not None:
+        if not 1 <= args.robots <= 64:
+            raise LaunchError(f"--robots must be in 1..64, got {args.robots}")
+        if any(item.partition("=")[0].strip() in ("robots", "task.robots") for item in sets):
+            raise LaunchError("--robots and --set robots=...: give one of them")
+        sets.append(f"robots={args.robots}")
     ckpt = args.checkpoint_dir
     if ckpt is not None and ckpt.exists() and not ckpt.is_dir():
         raise LaunchError(f"--checkpoint-dir {args.checkpoint_dir}: not a directory")
@@ -236,15 +263,16 @@ def resolve(args: argparse.Namespace) -> tuple[Options, Any]:
         from sim.scenario import ScenarioError, load_scenario, parse_set_args
 
         try:
-            scenario = load_scenario(scenario_name, parse_set_args(args.sets))
+            scenario = load_scenario(scenario_name, parse_set_args(sets))
         except ScenarioError as exc:
             raise LaunchError(str(exc)) from None
-    elif args.sets:
-        raise LaunchError("--set needs a scenario (--scenario NAME)")
+    elif sets:
+        raise LaunchError("--set and --robots need a scenario (--scenario NAME)")
     opts = Options(
         launch=launch,
         scenario_name=scenario_name,
-        sets=tuple(args.sets),
+        sets=tuple(sets),
+        only=only,
         rtf=args.rtf,
         port=args.port,
         connect=args.connect,
@@ -286,7 +314,11 @@ def main(argv: list[str] | None = None) -> int:
             "router": launcher.ctx.connect if opts.connect else f"hosted on {launcher.ctx.connect}",
             "task": vars(opts.launch.task),
             "referee": vars(opts.launch.referee),
-            "components": [{**c.comp.to_dict(), "argv": c.argv} for c in launcher.children],
+            "robots": launcher.robots,
+            "components": [
+                {**c.comp.to_dict(), "label": c.label, "argv": c.argv} for c in launcher.children
+            ],
+            "elsewhere": [{"name": n, "robot": r} for n, r in launcher.elsewhere],
         }
         print(json.dumps(plan, indent=2))
         return 0

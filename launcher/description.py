@@ -29,6 +29,9 @@ A launch file is TOML::
     optional = false                     # true: its death does not end the run
     start_first = false                  # true: started and alive before the others, and
                                          # stopped after them (a recorder sees everything)
+    scope = "robot"                      # "robot": one process per robot of the scenario
+                                         # (a fleet); "world": one for the whole run (the
+                                         # simulator, a viewer)
 
 The built-in modes are the files in ``launch/`` at the repository's root. Commands may use
 the placeholders ``{python}``, ``{bus}``, ``{scenario}``, ``{sets}``, ``{rtf}``, ``{robot}``,
@@ -59,6 +62,7 @@ EXTRAS_DIR = LAUNCH_DIR / "extras"
 """Where the launch fragments that can be added to any mode live."""
 
 TASK_FORMS = ("goal", "plan", "none")
+SCOPES = ("robot", "world")
 JUDGES = ("events", "truth")
 
 LAUNCHER_WRITES = (keys.leaf(keys.goal), keys.leaf(keys.plan))
@@ -78,7 +82,10 @@ class Component:
     uses, before remapping: documentation as data, checked by the tests for every mode.
     ``optional``: its death does not end the run (as ``--optional NAME``). ``start_first``:
     it is started, and its liveliness awaited, before the other components, and stopped
-    after them, so that it sees every message of the run (a recorder).
+    after them, so that it sees every message of the run (a recorder). ``scope``:
+    ``robot`` runs one process per robot of the scenario (each with its own ``--robot``),
+    ``world`` one for the whole run, given the first robot's id (the simulator, which
+    simulates every robot of the scenario; a viewer).
     """
 
     name: str
@@ -89,6 +96,7 @@ class Component:
     writes: tuple[str, ...] = ()
     optional: bool = False
     start_first: bool = False
+    scope: str = "robot"
 
     def keys_used(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
         """(reads, writes) after this component's remaps."""
@@ -113,6 +121,7 @@ class Component:
             "writes": list(self.writes),
             "optional": self.optional,
             "start_first": self.start_first,
+            "scope": self.scope,
         }
 
 
@@ -303,6 +312,7 @@ def _components(tables: Any, path: str) -> tuple[Component, ...]:
             "writes",
             "optional",
             "start_first",
+            "scope",
         }
         if unknown:
             raise LaunchError(f"{where}.{sorted(unknown)[0]}': unknown field")
@@ -335,6 +345,9 @@ def _components(tables: Any, path: str) -> tuple[Component, ...]:
             flags[fld] = tbl.get(fld, default)
             if not isinstance(flags[fld], bool):
                 raise LaunchError(f"{where}.{fld}': expected true or false")
+        scope = tbl.get("scope", "robot")
+        if scope not in SCOPES:
+            raise LaunchError(f"{where}.scope': expected one of {', '.join(SCOPES)}, got {scope!r}")
         leaves: dict[str, tuple[str, ...]] = {}
         for fld in ("reads", "writes"):
             value = tbl.get(fld, [])
@@ -351,6 +364,7 @@ def _components(tables: Any, path: str) -> tuple[Component, ...]:
                 writes=leaves["writes"],
                 optional=flags["optional"],
                 start_first=flags["start_first"],
+                scope=scope,
             )
         )
     names = [c.name for c in out]

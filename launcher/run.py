@@ -16,7 +16,7 @@ import signal
 import sys
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +44,9 @@ log = logging.getLogger("run_all")
 EXIT_MISSION_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_CHILD_DIED = 3
+ELSEWHERE_GRACE = 10.0
+"""Wall seconds a component run elsewhere (``--only``) may be missing before the run ends
+as if one of its own components had died."""
 """Exit codes: 0 the mission succeeded (``ok``), 1 it failed (time limit, points skipped,
 contact, nothing done), 2 bad input, 3 a component died; 128 + n when stopped by signal n."""
 
@@ -69,18 +72,32 @@ class Options:
     record: Path | None = None
     checkpoint_dir: Path | None = None
     secure: bool = False
+    only: tuple[str, ...] | None = None
+    """``--only``: the components this launcher starts (None: all); the others run
+    elsewhere, and the launcher waits for their liveliness all the same."""
     picture: Path | None = None
     """Where the run's picture goes (``--record FILE``: FILE.png); None: the run folder's
     ``run.png`` for a run without ``--json`` (the demo), else no picture."""
 
 
-def task_message(launch: Launch, scenario: Any, t: float) -> tuple[str, Message] | None:
-    """What the launcher publishes to hand over the scenario's task, as (key leaf,
-    message), or None: a goal task (place or x, y) or a points task, in the form the
-    launch description asks for (``goal`` or ``plan`` key). LaunchError if it cannot."""
+def robot_task(scenario: Any, robot: str | None) -> Any:
+    """The task of ``robot`` in ``scenario`` (its own goal or points, if it has them), or
+    the scenario's task when ``robot`` is None or not one of the scenario's robots."""
+    if robot is not None and any(r.id == robot for r in scenario.robots):
+        return scenario.task_for(robot)
+    return scenario.task
+
+
+def task_message(
+    launch: Launch, scenario: Any, t: float, robot: str | None = None
+) -> tuple[str, Message] | None:
+    """What the launcher publishes to hand over ``robot``'s task (the scenario's, or the
+    robot's own in a fleet), as (key leaf, message), or None: a goal task (place or x, y)
+    or a points task, in the form the launch description asks for (``goal`` or ``plan``
+    key). LaunchError if it cannot."""
     if scenario is None:
         return None
-    task = scenario.task
+    task = robot_task(scenario, robot)
     if task.goal is not None:
         form = launch.task.goal
         if form == "goal":
@@ -89,7 +106,7 @@ def task_message(launch: Launch, scenario: Any, t: float) -> tuple[str, Message]
                 return keys.leaf(keys.goal), Goal(t=t, place=goal, speed=task.speed)
             return keys.leaf(keys.goal), Goal(t=t, x=goal[0], y=goal[1], speed=task.speed)
         if form == "plan":
-            point = goal_point(scenario)
+            point = goal_point(scenario, robot)
             return keys.leaf(keys.plan), Plan(t=t, plan_id=1, points=(point,), speed=task.speed)
         return None
     if task.points:
@@ -102,9 +119,9 @@ def task_message(launch: Launch, scenario: Any, t: float) -> tuple[str, Message]
     return None
 
 
-def goal_point(scenario: Any) -> tuple[float, float]:
-    """The map-frame point [m] of the scenario's goal (a place's coordinates, or x, y)."""
-    goal = scenario.task.goal
+def goal_point(scenario: Any, robot: str | None = None) -> tuple[float, float]:
+    """The map-frame point [m] of ``robot``'s goal (a place's coordinates, or x, y)."""
+    goal = robot_task(scenario, robot).goal
     if isinstance(goal, str):
         places = scenario.world.places
         if goal not in places:
@@ -135,35 +152,86 @@ class Launcher:
             rtf=opts.rtf,
             seed=scenario.seed if scenario is not None else 0,
         )
-        self.children = [Child(c, resolve_command(c, self.ctx)) for c in self.launch.components]
+        self.robots = self._robot_ids()
+        self.fleet = len(self.robots) > 1
+        self.children: list[Child] = []
+        self.elsewhere: list[tuple[str, str]] = []
+        """(component, robot) of the launch's components that ``--only`` leaves to
+        another launcher: their liveliness is awaited, nothing else."""
+        only = set(opts.only) if opts.only is not None else None
+        names = {c.name for c in self.launch.components}
+        unknown = sorted((only or set()) - names)
+        if unknown:
+            raise LaunchError(
+                f"--only {unknown[0]}: no component named {unknown[0]!r} in this launch "
+                f"(components: {', '.join(c.name for c in self.launch.components)})"
+            )
+        for comp in self.launch.components:
+            per_robot = self.fleet and comp.scope == "robot"
+            for rid in self.robots if per_robot else self.robots[:1]:
+                if only is not None and comp.name not in only:
+                    if comp.alive:
+                        self.elsewhere.append((comp.name, rid))
+                    continue
+                ctx = replace(self.ctx, robot=rid)
+                argv = resolve_command(comp, ctx)
+                self.children.append(Child(comp, argv, robot=rid if per_robot else None))
         self.supervisor = Supervisor(self.children, set(opts.restart), set(opts.optional))
-        self.progress = self._referee()
+        self.referees = {rid: self._referee(rid) for rid in self.robots}
+        """One referee per robot; the first robot's is :attr:`progress`."""
+        self.progress = self.referees[self.robots[0]]
         self.stop_reason: str | None = None
         self.failed: str | None = None
         self.router: Any = None
         self.secure: Any = None
         self.bus: ZenohBus | None = None
         self.t_ready_sim: float | None = None
+        self.wall_ready: float | None = None
+        self.wall_end: float | None = None
+        """Wall-clock [s, monotonic] when everything was alive and when the run ended: the
+        real-time factor achieved is sim time over wall time between the two."""
         self.done_event = asyncio.Event()
         self.run_dir: Path | None = None
         self._warn = RateLimitedLog(log)
         # fail now, before anything starts, if the task cannot be handed over
-        task_message(self.launch, scenario, 0.0)
+        for rid in self.robots:
+            task_message(self.launch, scenario, 0.0, rid)
+        if self.fleet and opts.secure:
+            raise LaunchError("--secure runs one robot: its ACL names one robot's keys")
 
-    def _referee(self) -> Progress:
+    def _robot_ids(self) -> list[str]:
+        """The robots of the run: the scenario's when it has several (a fleet, perhaps
+        made by ``--robots N``), else the one of ``--robot``."""
+        if self.scenario is not None and len(self.scenario.robots) > 1:
+            return [r.id for r in self.scenario.robots]
+        return [self.opts.robot]
+
+    def _referee(self, robot: str) -> Progress:
         spec = self.launch.referee
         prog = Progress(by_truth=spec.judge == "truth", wander=spec.wander)
         if self.scenario is not None:
-            task = self.scenario.task
+            task = robot_task(self.scenario, robot)
             # each navigator is judged by its own notion of "reached" (the launch says it)
             prog.epsilon = max(float(task.epsilon), spec.epsilon_m or 0.0)
             prog.has_goal = task.goal is not None
             # the task's points until a plan says otherwise; a goal is one point
             if task.goal is not None:
-                prog.points = (goal_point(self.scenario),)
+                prog.points = (goal_point(self.scenario, robot),)
             else:
                 prog.points = tuple(task.points or ())
         return prog
+
+    @property
+    def done(self) -> bool:
+        """Every robot's task is done."""
+        return all(p.done for p in self.referees.values())
+
+    @property
+    def rejected(self) -> list[str]:
+        """Why the run failed, over every robot (a planner failure, a rejected plan)."""
+        if not self.fleet:
+            return self.progress.rejected
+        return [f"{rid}: {r}" for rid, p in self.referees.items() for r in p.rejected]
 
     def check(self) -> None:
         """Fail before starting anything if a component cannot run."""
@@ -251,8 +319,10 @@ class Launcher:
                 for child in self.children:
                     child.reset_cpu()
                 self.t_ready_sim = self.progress.t_sim
+                self.wall_ready = time.monotonic()
                 self._issue_task()
                 await self._monitor(stop)
+                self.wall_end = time.monotonic()
             stopper.cancel()
         finally:
             for w in watchers:
@@ -261,7 +331,7 @@ class Launcher:
         return await self._finish()
 
     async def _finish(self) -> int:
-        summary = self.progress.summary(self.launch.name, self._cpu_percent(), self.failed)
+        summary = self.summary()
         if self.opts.record is not None:
             self._write_record(summary)
         self._finish_run_folder(summary)
@@ -277,6 +347,44 @@ class Launcher:
         if self.stop_reason in ("SIGINT", "SIGTERM"):
             return 128 + int(getattr(signal, self.stop_reason))
         return 0 if summary["ok"] else EXIT_MISSION_FAILED
+
+    def summary(self) -> dict[str, Any]:
+        """The ``--json`` summary: the referee's fields and ``robots``, a map from robot
+        id to that robot's own summary. In a fleet the top level adds the robots' counts
+        up (``sim_time_s`` is the longest), and ``ok`` needs every robot's ``ok``."""
+        cpu = self._cpu_percent()
+        name = self.launch.name
+        if not self.fleet:
+            one = self.progress.summary(name, cpu, self.failed)
+            one["robots"] = {self.robots[0]: dict(one)}
+            return {**one, **self._rtf()}
+        per: dict[str, dict[str, Any]] = {}
+        for rid, prog in self.referees.items():
+            own = {c.comp.name: cpu[c.label] for c in self.children if c.robot == rid}
+            per[rid] = prog.summary(name, own, self.failed)
+        every = list(per.values())
+        top: dict[str, Any] = {"ok": all(r["ok"] for r in every), "mode": name}
+        for fld in ("reached", "moved", "skipped", "total", "contacts"):
+            top[fld] = sum(int(r[fld]) for r in every)
+        top["sim_time_s"] = max(float(r["sim_time_s"]) for r in every)
+        top["distance_m"] = round(sum(float(r["distance_m"]) for r in every), 3)
+        if all("truth_reached" in r for r in every):
+            top["truth_reached"] = sum(int(r["truth_reached"]) for r in every)
+        top["cpu_percent"] = {k: round(v, 2) for k, v in cpu.items()}
+        top["cpu_total_percent"] = round(sum(cpu.values()), 2)
+        why = next((f"{rid}: {r['failed']}" for rid, r in per.items() if r["failed"]), None)
+        top["failed"] = self.failed or why
+        top.update(self._rtf())
+        top["robots"] = per
+        return top
+
+    def _rtf(self) -> dict[str, float]:
+        """``rtf_achieved``: sim seconds per wall second from readiness to the end."""
+        if self.wall_ready is None or self.wall_end is None or self.t_ready_sim is None:
+            return {}
+        wall = self.wall_end - self.wall_ready
+        sim = self.progress.t_sim - self.t_ready_sim
+        return {"rtf_achieved": round(sim / wall, 3)} if wall > 0 else {}
 
     def _write_record(self, summary: dict[str, Any]) -> None:
         data = {
@@ -299,38 +407,44 @@ class Launcher:
         except (OSError, ValueError) as exc:
             say(f"cannot write --record {path}: {exc}")
 
-    def _subscribe(self) -> dict[str, Subscription[Any]]:
+    def _subscribe(self) -> dict[tuple[str, str], Subscription[Any]]:
+        """The referees' inputs, by (robot, name); the clock under robot ``""``."""
         assert self.bus is not None
-        robot = self.opts.robot
         spec = self.launch.referee
-        subs: dict[str, Subscription[Any]] = {
-            "clock": self.bus.subscribe(keys.clock(), Clock, Latest()),
-            "truth": self.bus.subscribe(keys.truth(robot), Truth, Fifo()),
-            "events": self.bus.subscribe(keys.robot_key(robot, spec.events), RadicEvent, Fifo()),
-            "plan": self.bus.subscribe(keys.plan(robot), Plan, Fifo()),
-            "planner": self.bus.subscribe(keys.planner_events(robot), PlannerEvent, Fifo()),
+        subs: dict[tuple[str, str], Subscription[Any]] = {
+            ("", "clock"): self.bus.subscribe(keys.clock(), Clock, Latest()),
         }
-        if spec.status:
-            key = keys.robot_key(robot, spec.status)
-            subs["status"] = self.bus.subscribe(key, RadicStatus, Latest())
-        if spec.estimate:
-            key = keys.robot_key(robot, spec.estimate)
-            subs["estimate"] = self.bus.subscribe(key, Pose, Fifo())
+        for robot in self.robots:
+            subs[robot, "truth"] = self.bus.subscribe(keys.truth(robot), Truth, Fifo())
+            key = keys.robot_key(robot, spec.events)
+            subs[robot, "events"] = self.bus.subscribe(key, RadicEvent, Fifo())
+            subs[robot, "plan"] = self.bus.subscribe(keys.plan(robot), Plan, Fifo())
+            key = keys.planner_events(robot)
+            subs[robot, "planner"] = self.bus.subscribe(key, PlannerEvent, Fifo())
+            if spec.status:
+                key = keys.robot_key(robot, spec.status)
+                subs[robot, "status"] = self.bus.subscribe(key, RadicStatus, Latest())
+            if spec.estimate:
+                key = keys.robot_key(robot, spec.estimate)
+                subs[robot, "estimate"] = self.bus.subscribe(key, Pose, Fifo())
         return subs
 
-    async def _consume(self, subs: dict[str, Subscription[Any]]) -> None:
-        prog = self.progress
+    async def _consume(self, subs: dict[tuple[str, str], Subscription[Any]]) -> None:
+        referees = list(self.referees.values())
 
-        async def pump(name: str) -> None:
-            async for msg in subs[name]:
+        async def pump(robot: str, name: str) -> None:
+            prog = self.referees.get(robot, self.progress)
+            async for msg in subs[robot, name]:
                 if name == "clock":
-                    if not prog.on_clock(msg.t, time.monotonic(), self.opts.rtf):
+                    if not self.progress.on_clock(msg.t, time.monotonic(), self.opts.rtf):
                         self._warn.warn("clock", f"implausible sim/clock t={msg.t:.6g} s ignored")
+                    for other in referees[1:]:
+                        other.t_sim = self.progress.t_sim
                 elif name == "truth":
                     prog.on_truth(msg)
                 elif name == "events":
                     prog.on_event(msg)
-                    if prog.done:
+                    if self.done:
                         self.done_event.set()
                 elif name == "status":
                     prog.on_status(msg)
@@ -343,12 +457,12 @@ class Launcher:
                 elif name == "plan":
                     prog.on_plan(msg)
 
-        await asyncio.gather(*(pump(n) for n in subs))
+        await asyncio.gather(*(pump(r, n) for r, n in subs))
 
     async def _wait_ready(self) -> None:
         assert self.bus is not None
         first = [
-            (c.comp.name, self.opts.robot)
+            (c.comp.name, c.robot or self.robots[0])
             for c in self.children
             if c.comp.alive and c.comp.start_first
         ]
@@ -368,12 +482,16 @@ class Launcher:
                     ) from None
         self.supervisor.start_all(first=False)
         want = [
-            (c.comp.name, self.opts.robot)
+            (c.comp.name, c.robot or self.robots[0])
             for c in self.children
             if c.comp.alive and not self._gone_optional(c.comp.name)
         ]
-        await self.bus.wait_alive(want, timeout=self.opts.wait_timeout)
-        say(f"alive: {', '.join(c.comp.name for c in self.children)}")
+        if self.elsewhere:
+            say(f"waiting for components run elsewhere: {_names(self.elsewhere)}")
+        await self.bus.wait_alive([*want, *self.elsewhere], timeout=self.opts.wait_timeout)
+        say(f"alive: {', '.join(c.label for c in self.children)}")
+        if self.elsewhere:
+            say(f"alive elsewhere: {_names(self.elsewhere)}")
 
     def _gone_optional(self, name: str) -> bool:
         """Whether component ``name`` may end without ending the run and has exited."""
@@ -384,21 +502,31 @@ class Launcher:
         return False
 
     def _issue_task(self) -> None:
-        """Hand the scenario's task to the system over the wire, as a user would."""
+        """Hand each robot's task to the system over the wire, as a user would. With
+        ``--only``, the launcher that runs a component reading the task's key sends it
+        (the other launchers only referee)."""
         if self.bus is None:
             return
-        out = task_message(self.launch, self.scenario, self.progress.t_sim)
-        if out is None:
-            return
-        leaf, msg = out
-        if isinstance(msg, Plan):
-            self.progress.own(msg.plan_id)
-            say(f"plan sent: {len(msg.points)} points at {msg.speed} m/s")
-        else:
-            assert isinstance(msg, Goal)
-            what = msg.place or (f"{len(msg.points)} points" if msg.points else (msg.x, msg.y))
-            say(f"goal sent: {what}")
-        self.bus.publish(keys.robot_key(self.opts.robot, leaf), msg)
+        for robot in self.robots:
+            out = task_message(self.launch, self.scenario, self.progress.t_sim, robot)
+            if out is None:
+                continue
+            leaf, msg = out
+            if isinstance(msg, Plan):
+                self.referees[robot].own(msg.plan_id)
+            if self.opts.only is not None and not any(
+                leaf in c.comp.keys_used()[0] for c in self.children
+            ):
+                continue
+            who = f"{robot}: " if self.fleet else ""
+            if isinstance(msg, Plan):
+                say(f"{who}plan sent: {len(msg.points)} points at {msg.speed} m/s")
+            else:
+                assert isinstance(msg, Goal)
+                pts = msg.points
+                what = msg.place or (f"{len(pts)} points" if pts else (msg.x, msg.y))
+                say(f"{who}goal sent: {what}")
+            self.bus.publish(keys.robot_key(robot, leaf), msg)
 
     def _time_limit(self) -> float | None:
         if self.opts.time_limit is not None:
@@ -432,12 +560,12 @@ class Launcher:
             )
         wall1, sim1 = time.monotonic(), self.progress.t_sim
         self._status_line((sim1 - sim0) / (wall1 - wall0) if wall1 > wall0 else 0.0)
-        if self.progress.done:
+        if self.done:
             self.stop_reason = "done"
             return False
-        if self.progress.rejected:
+        if self.rejected:
             self.stop_reason = "task failed"
-            say(f"task failed: {self.progress.rejected[-1]}")
+            say(f"task failed: {self.rejected[-1]}")
             return False
         if limit is not None and self.progress.t_sim - start >= limit:
             self.stop_reason = "time limit"
@@ -447,9 +575,18 @@ class Launcher:
 
     def _status_line(self, rtf: float) -> None:
         assert self.bus is not None
-        alive = sorted(c for c, r in self.bus.alive() if r == self.opts.robot)
         prog = self.progress
         task = ""
+        if self.fleet:
+            n = sum(1 for _, r in self.bus.alive() if r in self.referees)
+            done = sum(p.done for p in self.referees.values())
+            contacts = sum(p.contacts for p in self.referees.values())
+            say(
+                f"t={prog.t_sim:8.2f} s  rtf={rtf:5.1f}  alive: {n}  robots done "
+                f"{done}/{len(self.robots)}  contacts={contacts}"
+            )
+            return
+        alive = sorted(c for c, r in self.bus.alive() if r == self.opts.robot)
         if prog.points:
             task = f"  points {len(prog.reached)}/{len(prog.points)}"
             if prog.skipped:
@@ -460,8 +597,21 @@ class Launcher:
         )
 
     async def _watch_children(self, stop: asyncio.Event) -> None:
+        lost_since: float | None = None
         while not stop.is_set():
             reason = self.supervisor.poll()
+            if reason is None and self.elsewhere and self.wall_ready is not None:
+                # a component run elsewhere that loses its liveliness: the run cannot end
+                # well, unless its launcher stopped it because the task is done, which
+                # this launcher hears about within moments
+                alive = set(self.bus.alive()) if self.bus is not None else set()
+                lost = [pair for pair in self.elsewhere if pair not in alive]
+                if not lost or self.done:
+                    lost_since = None
+                elif lost_since is None:
+                    lost_since = time.monotonic()
+                elif time.monotonic() - lost_since > ELSEWHERE_GRACE:
+                    reason = f"component run elsewhere is gone: {_names(lost)}"
             if reason is not None:
                 self.failed = reason
                 say(reason)
@@ -474,7 +624,7 @@ class Launcher:
         start = self.t_ready_sim
         sim = self.progress.t_sim - start if start is not None else 0.0
         return {
-            child.comp.name: metrics.cpu_percent(child.cpu_used(), sim) if sim > 0 else 0.0
+            child.label: metrics.cpu_percent(child.cpu_used(), sim) if sim > 0 else 0.0
             for child in self.children
         }
 
@@ -599,6 +749,11 @@ class Launcher:
             say(f"logs: {self.run_folder}")
             self.run_log.close()
             self.run_log = None
+
+
+def _names(pairs: list[tuple[str, str]]) -> str:
+    """``name/robot, ...`` of (component, robot) pairs."""
+    return ", ".join(f"{n}/{r}" for n, r in pairs)
 
 
 @dataclass

@@ -224,6 +224,15 @@ class Child:
     """CPU seconds of earlier incarnations (before restarts), since the base was taken."""
     log: RunLog | None = None
     """Where its output goes besides the console (see :class:`RunLog`), if anywhere."""
+    robot: str | None = None
+    """The robot a robot-scoped component of a fleet serves (None: a one-robot run, or a
+    world-scoped component)."""
+
+    @property
+    def label(self) -> str:
+        """Its name in logs, messages and CPU figures: the component's name, with
+        ``@<robot>`` in a fleet (``reactive@r2``)."""
+        return self.comp.name if self.robot is None else f"{self.comp.name}@{self.robot}"
 
     def start(self) -> None:
         """Start the process in its own process group, its stdout joined to our stderr
@@ -246,10 +255,10 @@ class Child:
             start_new_session=True,
             env=env,
         )
-        started = f"started {self.comp.name} (pid {self.proc.pid}): {shlex.join(self.argv)}"
+        started = f"started {self.label} (pid {self.proc.pid}): {shlex.join(self.argv)}"
         if self.log is not None and self.proc.stdout is not None:
-            self.log.note(self.comp.name, started)
-            self.log.follow(self.comp.name, self.proc.stdout)
+            self.log.note(self.label, started)
+            self.log.follow(self.label, self.proc.stdout)
         say(started)
 
     def restart(self) -> None:
@@ -310,16 +319,16 @@ class Supervisor:
                 continue
             child.sample_cpu()
             code = proc.returncode
-            name = child.comp.name
+            name, label = child.comp.name, child.label
             if name in self.optional or child.comp.optional:
                 child.ended = True
-                say(f"optional component {name!r} exited with code {code}; carrying on")
+                say(f"optional component {label!r} exited with code {code}; carrying on")
                 continue
             if name in self.restart and child.restarts < MAX_RESTARTS:
-                say(f"{name} exited with code {code}; restarting ({child.restarts + 1})")
+                say(f"{label} exited with code {code}; restarting ({child.restarts + 1})")
                 child.restart()
                 continue
-            return f"component {name!r} exited unexpectedly with code {code}"
+            return f"component {label!r} exited unexpectedly with code {code}"
         return None
 
     def sample_cpu(self) -> None:
@@ -364,7 +373,7 @@ def _stop_group(children: list[Child], grace: float) -> None:
         try:
             child.proc.wait(max(0.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
-            say(f"{child.comp.name} ignored SIGTERM; killing it")
+            say(f"{child.label} ignored SIGTERM; killing it")
             child.signal(signal.SIGKILL)
             child.proc.wait()
         # the group may hold grandchildren

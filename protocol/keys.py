@@ -130,6 +130,11 @@ def localizer_pose(robot: str = DEFAULT_ROBOT) -> str:
     return _robot(robot, "localizer/pose")
 
 
+def sequencer_steps(robot: str = DEFAULT_ROBOT) -> str:
+    """``robot/<id>/sequencer/steps``: a sequencer's discrete steps for RADIC (Fig. 3-B)."""
+    return _robot(robot, "sequencer/steps")
+
+
 def compass(robot: str = DEFAULT_ROBOT) -> str:
     """``robot/<id>/radic/compass``: RADIC's compass virtual sensor (heading)."""
     return _robot(robot, "radic/compass")

@@ -23,6 +23,10 @@ when a message is constructed and when it is decoded:
   x}`` a strict one (value > x), and ``metadata={"min_len": n}`` a minimum array length.
   On a number array (``tuple[float, ...]``) ``min`` and ``above`` bound every element.
 * ``__ordered__`` lists pairs of fields where the first must not exceed the second.
+* a :class:`Record` subclass (a frozen ``msgspec.Struct`` of scalar fields) is a msgpack
+  map inside a message, e.g. ``tuple[Landmark, ...]`` is an array of ``{id, x, y}`` maps;
+  its fields validate as above, its unknown keys are ignored, and errors name the
+  element and the key (``landmarks[2].x``).
 
 Payloads are msgpack maps with string keys; unknown keys are ignored so that newer
 senders can add fields. Any msgpack client can read and write these messages.
@@ -173,10 +177,41 @@ def _variadic(inner: _Check) -> _Check:
     return check
 
 
+class Record(msgspec.Struct, frozen=True):
+    """Base of the maps nested in messages (see the module docstring): subclass it with
+    scalar fields (``float``, ``int``, ``str``, ``bool``, optionally ``| None``)."""
+
+
+def _is_record(tp: Any) -> bool:
+    return isinstance(tp, type) and issubclass(tp, Record)
+
+
+def _record(tp: type[Record]) -> _Check:
+    hints = typing.get_type_hints(tp)
+    fields = [(f.name, _checker(hints[f.name]), f.required) for f in msgspec.structs.fields(tp)]
+
+    def check(value: Any, name: str, where: str) -> Record:
+        if isinstance(value, tp):
+            value = msgspec.structs.asdict(value)
+        if not isinstance(value, dict):
+            raise WrongType(name, where, f"expected a map, got {_describe(value)}")
+        kwargs: dict[str, Any] = {}
+        for key, inner, required in fields:
+            if key in value:
+                kwargs[key] = inner(value[key], name, f"{where}.{key}")
+            elif required:
+                raise MissingField(name, f"{where}.{key}", "is required")
+        return tp(**kwargs)
+
+    return check
+
+
 def _checker(tp: Any) -> _Check:
     """Build the validator for one annotated type."""
     if tp in _SCALARS:
         return _SCALARS[tp]
+    if _is_record(tp):
+        return _record(tp)
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if origin in (typing.Union, types.UnionType):
@@ -345,6 +380,8 @@ def _finite(value: Any) -> bool:
     """Whether every number in a float, or a (nested) tuple of floats, is finite."""
     if isinstance(value, float):
         return value - value == 0.0
+    if isinstance(value, Record):
+        return all(_finite(v) for v in msgspec.structs.astuple(value))
     if isinstance(value, tuple):
         if not value:
             return True
@@ -381,8 +418,8 @@ def _decode_fast(cls: type[M], fast: Callable[[bytes], Any], data: bytes) -> M |
 def _wire_type(tp: Any) -> Any:
     """The msgspec type that accepts what the validator for ``tp`` accepts from msgpack,
     minus float32 ``bin`` arrays (those take the reference path)."""
-    if tp in (float, int, str, bool):
-        return tp
+    if tp in (float, int, str, bool) or _is_record(tp):
+        return tp  # a Record is a msgspec Struct: msgspec checks it as a map
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if origin in (typing.Union, types.UnionType):
@@ -396,12 +433,16 @@ def _wire_type(tp: Any) -> Any:
 
 
 def _has_float(tp: Any) -> bool:
+    if _is_record(tp):
+        return any(_has_float(t) for t in typing.get_type_hints(tp).values())
     return tp is float or any(_has_float(a) for a in typing.get_args(tp))
 
 
 def _plain(value: Any) -> Any:
     if isinstance(value, tuple):
         return [_plain(v) for v in value]
+    if isinstance(value, Record):
+        return {k: _plain(v) for k, v in msgspec.structs.asdict(value).items()}
     return value
 
 
@@ -737,6 +778,66 @@ class FieldStrength(Message):
     distance: float
 
 
+class Landmark(Record, frozen=True):
+    """One landmark of :class:`Landmarks`: its ``id`` and centre ``x``, ``y`` [m]."""
+
+    id: str
+    x: float
+    y: float
+
+
+@message
+class Landmarks(Message):
+    """RADIC's landmark tracker (Fig. 3-E): the posts it tracks, robot-centrically.
+
+    ``landmarks`` [{id, x, y}, ...]: each post's id (the scenario obstacle's name, or
+    ``L<n>`` for one it discovered) and its centre ``x``, ``y`` [m] in ``frame`` ``base``
+    (x forward, y left) of the robot at ``t``. Optional ``age`` [s], empty or one per
+    landmark: sim time since the laser last saw it (a post out of view is predicted by
+    odometry alone, so the older, the more it has drifted)."""
+
+    t: float
+    landmarks: tuple[Landmark, ...]
+    frame: str = field(default="base", metadata={"choices": ("base",)})
+    age: tuple[float, ...] = field(default=(), metadata={"min": 0.0})
+
+    def _check_constraints(self) -> None:
+        super()._check_constraints()
+        if self.age and len(self.age) != len(self.landmarks):
+            raise LengthMismatch(
+                type(self).__name__,
+                "age",
+                f"empty or one per landmark ({len(self.age)} ages, "
+                f"{len(self.landmarks)} landmarks)",
+            )
+
+
+StepEntry = tuple[str, str, tuple[float, ...]]
+"""One sequencer step on the wire: [kind, target, args] (see :class:`Steps`)."""
+
+
+@message
+class Steps(Message):
+    """Discrete steps for RADIC's sequencer adapter (Fig. 3-B), done in order.
+
+    ``steps`` [[kind, target, args], ...]: ``kind`` one of goto, face, wait, seek;
+    ``target`` a label (a place name, ``field`` for seek, or ""); ``args`` numbers by kind:
+    goto [x, y] [m, map frame] (or [] with a place name: the receiver resolves it); face
+    [heading] [rad, map frame], [x, y] [m] (face that point) or [] with a place name; wait
+    [seconds] [s of sim time]; seek [] or [strength] [1] (the least field strength that
+    ends the search). The receiver validates each step and rejects the whole message
+    with a reason naming ``steps[i]``. ``append``: queue the steps behind those already
+    given (each message keeps its ``plan_id`` and gets its own terminal event) instead
+    of replacing them; no steps with ``append`` false cancels every step given."""
+
+    __reliable__ = True
+
+    t: float
+    plan_id: int
+    steps: tuple[StepEntry, ...]
+    append: bool = False
+
+
 __all__ = [
     "MAX_PAYLOAD",
     "MESSAGE_TYPES",
@@ -745,6 +846,9 @@ __all__ = [
     "Compass",
     "Encoders",
     "FieldStrength",
+    "Landmark",
+    "Landmarks",
+    "Record",
     "Goal",
     "Message",
     "Obstacles",
@@ -759,6 +863,7 @@ __all__ = [
     "RadicVectors",
     "Scan",
     "Sonar",
+    "Steps",
     "Truth",
     "World",
     "message",

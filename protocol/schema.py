@@ -39,6 +39,7 @@ from protocol.messages import (
     Fault,
     FieldStrength,
     Goal,
+    Landmarks,
     Message,
     Obstacles,
     Plan,
@@ -48,6 +49,7 @@ from protocol.messages import (
     RadicMemory,
     RadicStatus,
     RadicVectors,
+    Record,
     Scan,
     Sonar,
     Truth,
@@ -80,6 +82,7 @@ ROBOT_TOPICS: dict[str, type[Message]] = {
     keys.leaf(keys.radic_obstacles): Obstacles,
     keys.leaf(keys.radic_memory): RadicMemory,
     keys.leaf(keys.radic_vectors): RadicVectors,
+    keys.leaf(keys.radic_landmarks): Landmarks,
     keys.leaf(keys.compass): Compass,
     keys.leaf(keys.field): FieldStrength,
     keys.leaf(keys.planner_events): PlannerEvent,
@@ -105,6 +108,7 @@ ON_DEMAND: frozenset[str] = frozenset(
         keys.radic_obstacles,
         keys.radic_memory,
         keys.radic_vectors,
+        keys.radic_landmarks,
     )
 )
 """Robot leaves of the streams sent only while someone subscribes (RADIC checks
@@ -140,6 +144,14 @@ def _type_schema(tp: Any) -> dict[str, Any]:
     """The JSON Schema of one annotated field type (the codec's supported shapes)."""
     if tp in _SCALAR:
         return dict(_SCALAR[tp])
+    if isinstance(tp, type) and issubclass(tp, Record):
+        fields = msgspec.structs.fields(tp)
+        hints = typing.get_type_hints(tp)
+        return {
+            "type": "object",
+            "properties": {f.name: _type_schema(hints[f.name]) for f in fields},
+            "required": [f.name for f in fields if f.required],
+        }
     origin, args = typing.get_origin(tp), typing.get_args(tp)
     if origin in (typing.Union, types.UnionType):
         rest = [a for a in args if a is not type(None)]

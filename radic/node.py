@@ -19,6 +19,11 @@ subscribes to ``radic/obstacles``, the laser's (else the sonar's) points within
 ``--map-range`` go into an obstacle map at the current pose, and every ``--map-period`` s
 of sim time the cells seen since the last batch that were not sent within ``--map-refresh``
 s go out as one ``Obstacles`` message.
+Landmark tracking (Fig. 3-E, :mod:`radic.landmarks`; ``--landmarks``, on by default when the
+scenario marks posts with ``landmark = true``): every scan is kept for the tracker, and every
+``--sensor-period`` while anyone subscribes to ``radic/landmarks`` the tracker takes the scans
+kept, each at the dead-reckoned pose of its stamp, and a ``Landmarks`` message goes out with
+the posts' positions in the robot's frame (``base``) at the encoders' stamp.
 
 :class:`RadicNode` is the logic as ``on_<input>(msg) -> [(key, message), ...]``, so a
 test drives it with plain messages; :func:`node_spec` declares it for the node runner
@@ -104,6 +109,8 @@ from protocol.messages import (
     Compass,
     Encoders,
     FieldStrength,
+    Landmark,
+    Landmarks,
     Obstacles,
     Plan,
     Pose,
@@ -126,6 +133,7 @@ from protocol.node import (
 )
 from radic.checkpoint import Checkpoint, CheckpointFile, OdomRecord, fingerprint
 from radic.dead_reckoning import OdomPose, WheelGeometry
+from radic.landmarks import KnownLandmark, LandmarkConfig, LandmarkRadic
 from radic.mapping import MappingConfig, ObstacleMap
 from radic.navigation import (
     NAV_MAX_CLOCK_STEP,
@@ -191,13 +199,17 @@ class RadicNode:
         checkpoint: CheckpointFile | None = None,
         mapping: MappingConfig | None = None,
         localizer: bool = False,
+        landmarks: LandmarkConfig | None = None,
+        landmark_posts: Sequence[KnownLandmark] = (),
     ) -> None:
         """``robot`` id; navigation config; robot ``geometry``; ``start_pose`` (x [m],
         y [m], theta [rad]) map frame; ``field_points`` for the field detector; the
         world's ``bounds`` (xmin, ymin, xmax, ymax) [m] when the map is known (plans
         outside are rejected); ``checkpoint``: the file to resume from (read here) and
         keep up to date, or None; ``mapping``: the map-making stream's parameters (None:
-        no map-making); ``localizer``: read a localizer's pose (``localizer/pose``)."""
+        no map-making); ``localizer``: read a localizer's pose (``localizer/pose``);
+        ``landmarks``: the landmark tracker's parameters (None: no tracker) and
+        ``landmark_posts`` the posts it knows at the start (map frame)."""
         self.robot = robot
         self.cfg = node_config or NodeConfig()
         self._odom_log = RateLimitedLog(log)
@@ -232,6 +244,20 @@ class RadicNode:
         self.k_localizer = keys.localizer_pose(robot)
         self.k_memory = keys.radic_memory(robot)
         self.k_vectors = keys.radic_vectors(robot)
+        self.k_landmarks = keys.radic_landmarks(robot)
+        self.landmark_posts = tuple(landmark_posts)
+        # the tracker shares the navigator's raw dead reckoning (never the localizer's
+        # corrections: a fix moves the map estimate, not the robot relative to a post)
+        self.landmarks = (
+            LandmarkRadic(
+                start_pose=start_pose,
+                landmarks=landmark_posts,
+                config=landmarks,
+                odom=self.nav.odom,
+            )
+            if landmarks is not None
+            else None
+        )
         self.mapping = ObstacleMap(mapping) if mapping is not None else None
         self.localizer = localizer
         self._next_map = -math.inf
@@ -389,6 +415,8 @@ class RadicNode:
                 f"{odom.last_rejection} ({odom.rejected} refused, {odom.reanchored} "
                 "re-anchored so far)",
             )
+        if self.landmarks is not None and odom.pose is not None:
+            self.landmarks.on_pose(odom.pose)
         if self._silence_from is None:
             self._silence_from = t
         last = self._last_reactive_t if self._last_reactive_t is not None else self._silence_from
@@ -447,6 +475,18 @@ class RadicNode:
                     out.append(
                         (self.k_field, FieldStrength(t=t, strength=f.strength, distance=f.distance))
                     )
+            if self.landmarks is not None and self.listening(self.k_landmarks):
+                seen = self.landmarks.read(t).landmarks
+                out.append(
+                    (
+                        self.k_landmarks,
+                        Landmarks(
+                            t=t,
+                            landmarks=tuple(Landmark(id=lm.id, x=lm.x, y=lm.y) for lm in seen),
+                            age=tuple(lm.age for lm in seen),
+                        ),
+                    )
+                )
         return out
 
     def on_reactive(self, msg: CmdVel) -> Out:
@@ -495,6 +535,8 @@ class RadicNode:
         pts = scan_points(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_max)
         self.nav.on_ranges(msg.t, "laser", pts, fov)
         self._map(pts)
+        if self.landmarks is not None:
+            self.landmarks.on_scan(msg)
         return []
 
     def _map(self, points: Any) -> None:
@@ -692,7 +734,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     o.add_argument("--status-period", type=float, default=0.5, help="status period [s sim]")
     o.add_argument(
-        "--sensor-period", type=float, default=0.1, help="compass/field period [s sim time]"
+        "--sensor-period",
+        type=float,
+        default=0.1,
+        help="compass/field/landmarks period [s sim time]",
     )
     o.add_argument(
         "--field",
@@ -703,6 +748,31 @@ def build_parser() -> argparse.ArgumentParser:
         help="a §5.4 field-strength point (repeatable)",
     )
     o.add_argument("--field-falloff", type=float, default=0.5, help="strength lost per m [1/m]")
+    o.add_argument(
+        "--landmarks",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="track posts in the laser robot-centrically and publish them on "
+        "radic/landmarks (Fig. 3-E) every --sensor-period while anyone subscribes "
+        "(default: on when the scenario marks posts with landmark = true; with no posts "
+        "known, posts are discovered in the laser)",
+    )
+    o.add_argument(
+        "--landmark-radius",
+        type=float,
+        default=0.08,
+        metavar="M",
+        help="radius of a post the tracker discovers [m] (known posts take theirs from "
+        "the scenario; default: %(default)s)",
+    )
+    o.add_argument(
+        "--landmark-max-age",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="report only posts the laser saw within this long [s sim]; 0 = every "
+        "tracked post, with its age (default)",
+    )
     o.add_argument(
         "--map-making",
         action=argparse.BooleanOptionalAction,
@@ -768,6 +838,7 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
     start = (0.0, 0.0, 0.0)
     bounds: tuple[float, float, float, float] | None = None
     scenario: dict[str, Any] | None = None
+    posts: tuple[KnownLandmark, ...] = ()
     if args.scenario:
         from sim.scenario import load_scenario, parse_set_args
 
@@ -779,7 +850,8 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
         params = robot.params.to_dict()
         bounds = sc.world.bounds
         scenario = sc.to_dict()
-        task = sc.task
+        posts = tuple(KnownLandmark(lm.id, lm.x, lm.y, lm.radius) for lm in sc.landmarks())
+        task = sc.task_for(robot.id)
         nav.update(
             speed=task.speed,
             epsilon=task.epsilon,
@@ -824,6 +896,19 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
         if not math.isfinite(args.stall_time) or args.stall_time < 0:
             raise ValueError(f"--stall-time must be >= 0 s (0 = off), got {args.stall_time}")
         nav["stall_time"] = args.stall_time if args.stall_time > 0 else None
+    landmarks = None
+    if args.landmarks if args.landmarks is not None else bool(posts):
+        radius, max_age = args.landmark_radius, args.landmark_max_age
+        if not (math.isfinite(radius) and radius > 0):
+            raise ValueError(f"--landmark-radius must be > 0 m, got {radius}")
+        if not (math.isfinite(max_age) and max_age >= 0):
+            raise ValueError(f"--landmark-max-age must be >= 0 s (0 = all), got {max_age}")
+        landmarks = LandmarkConfig(
+            radius=radius,
+            max_width=max(LandmarkConfig.max_width, 2.0 * radius + 0.05),
+            discover=not posts,
+            max_age=max_age if max_age > 0 else None,
+        )
     cfg = NavConfig()
     eps = nav.get("epsilon", cfg.epsilon)
     if "floating_epsilon" not in nav and eps >= cfg.floating_epsilon:
@@ -861,6 +946,8 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
         if args.map_making
         else None,
         "localizer": args.localizer,
+        "landmarks": landmarks,
+        "landmark_posts": posts,
         "field_points": tuple(args.field),
         "bounds": bounds,
         "checkpoint": checkpoint,
@@ -887,6 +974,13 @@ def node_spec(node: RadicNode) -> NodeSpec:
 
     async def start(bus: Bus) -> Out:
         node.listening = bus.matched
+        if node.landmarks is not None:
+            cfg = node.landmarks.config
+            log.info(
+                "landmark tracker on: %d posts known%s",
+                len(node.landmark_posts),
+                ", discovering posts in the laser" if cfg.discover else "",
+            )
         log.info(
             "ready: robot %s, start %s, checkpoint %s, %s",
             r,
@@ -931,6 +1025,7 @@ def node_spec(node: RadicNode) -> NodeSpec:
             Output(node.k_events, RadicEvent),
             Output(node.k_compass, Compass),
             Output(node.k_field, FieldStrength),
+            Output(node.k_landmarks, Landmarks),
             *([Output(node.k_obstacles, Obstacles)] if node.mapping is not None else []),
             Output(node.k_memory, RadicMemory),
             Output(node.k_vectors, RadicVectors),

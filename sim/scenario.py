@@ -19,6 +19,9 @@ frame, REP-103)::
     polygon = [[x, y], ...]          # or: box = {center = [x, y], size = [w, h]}
                                      # or: wall = {a = [x, y], b = [x, y], thickness = 0.1}
     known = true                     # false: left out of the planner's map (§5.3)
+    landmark = true                  # optional, default false: a post, at most 0.3 m
+                                     # across, that RADIC's landmark tracker (Fig. 3-E)
+                                     # looks for in the laser (Scenario.landmarks())
 
     [[world.dynamic]]                # a box moving along waypoints
     name = "cart"
@@ -60,7 +63,7 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from protocol.keys import is_chunk
 from sim.robot import OdometryError, RobotParams
@@ -84,18 +87,58 @@ class ScenarioError(ValueError):
 # -- spec dataclasses (field names are a contract: see notes/TEAM.md) -------------------
 
 
+LANDMARK_MAX_SIZE = 0.3
+"""[m] the widest a landmark (a post) may be: its largest vertex-to-vertex distance. The
+tracker finds a post as a short cluster of laser beams; a wider obstacle is no post."""
+
+
+class LandmarkSpec(NamedTuple):
+    """A post of the scenario, for a landmark tracker: ``id`` (the obstacle's name), its
+    centre ``x``, ``y`` [m] (map frame; the polygon's centroid) and ``radius`` [m] (of the
+    circle of the same area: what the laser sees of a round post, within millimetres of
+    a regular polygon's inner and outer radius)."""
+
+    id: str
+    x: float
+    y: float
+    radius: float
+
+
 @dataclass(frozen=True)
 class ObstacleSpec:
     """A static convex obstacle: ``polygon`` vertices [m] (map frame, CCW), ``known`` to the
-    planner's map or not."""
+    planner's map or not, ``landmark``: a post a landmark tracker may track (Fig. 3-E)."""
 
     name: str
     polygon: Polygon
     known: bool = True
+    landmark: bool = False
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-dict form."""
-        return {"name": self.name, "polygon": [list(p) for p in self.polygon], "known": self.known}
+        """Plain-dict form (``landmark`` only when set, so other scenarios' dicts, and the
+        checkpoint fingerprints made of them, stay as they were)."""
+        out: dict[str, Any] = {
+            "name": self.name,
+            "polygon": [list(p) for p in self.polygon],
+            "known": self.known,
+        }
+        if self.landmark:
+            out["landmark"] = True
+        return out
+
+    def landmark_spec(self) -> LandmarkSpec:
+        """This obstacle as a post: its name, centroid [m] and equal-area radius [m]."""
+        area = _signed_area(self.polygon)
+        n = len(self.polygon)
+        cx = cy = 0.0
+        for i in range(n):
+            (x0, y0), (x1, y1) = self.polygon[i], self.polygon[(i + 1) % n]
+            cross = x0 * y1 - x1 * y0
+            cx += (x0 + x1) * cross
+            cy += (y0 + y1) * cross
+        return LandmarkSpec(
+            self.name, cx / (6.0 * area), cy / (6.0 * area), math.sqrt(abs(area) / math.pi)
+        )
 
 
 @dataclass(frozen=True)
@@ -143,6 +186,10 @@ class WorldSpec:
         """Polygons of the obstacles a planner may know (``known = true``)."""
         return tuple(o.polygon for o in self.obstacles if o.known)
 
+    def landmarks(self) -> tuple[LandmarkSpec, ...]:
+        """The posts (``landmark = true``), in file order."""
+        return tuple(o.landmark_spec() for o in self.obstacles if o.landmark)
+
 
 @dataclass(frozen=True)
 class SensorsSpec:
@@ -166,16 +213,25 @@ class RobotSpec:
     params: RobotParams = field(default_factory=RobotParams)
     odometry_error: OdometryError = field(default_factory=OdometryError)
     sensors: SensorsSpec = field(default_factory=SensorsSpec)
+    goal: str | Point | None = None
+    """This robot's own goal (a place name or (x, y) [m]) instead of the task's."""
+    points: tuple[Point, ...] | None = None
+    """This robot's own plan points [m] instead of the task's."""
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-dict form."""
-        return {
+        """Plain-dict form (None fields are left out, as TOML has no null)."""
+        out: dict[str, Any] = {
             "id": self.id,
             "start": list(self.start),
             "params": self.params.to_dict(),
             "odometry_error": self.odometry_error.to_dict(),
             "sensors": self.sensors.to_dict(),
         }
+        if self.goal is not None:
+            out["goal"] = self.goal if isinstance(self.goal, str) else list(self.goal)
+        if self.points is not None:
+            out["points"] = [list(p) for p in self.points]
+        return out
 
 
 @dataclass(frozen=True)
@@ -256,6 +312,21 @@ class Scenario:
             if r.id == robot_id:
                 return r
         raise KeyError(robot_id)
+
+    def landmarks(self) -> tuple[LandmarkSpec, ...]:
+        """The world's posts (``landmark = true``): (id, x [m], y [m], radius [m]) each,
+        map frame."""
+        return self.world.landmarks()
+
+    def task_for(self, robot_id: str) -> TaskSpec:
+        """The task of robot ``robot_id``: the scenario's, with the robot's own goal or
+        points in place of the task's when it has them (KeyError if no such robot)."""
+        r = self.robot(robot_id)
+        if r.goal is not None:
+            return dataclasses.replace(self.task, goal=r.goal, points=None)
+        if r.points is not None:
+            return dataclasses.replace(self.task, goal=None, points=r.points)
+        return self.task
 
 
 # -- parsing ----------------------------------------------------------------------------
@@ -390,7 +461,7 @@ class _Parser:
 
     def obstacle(self, value: Any, fld: str) -> ObstacleSpec:
         tbl = self.table(value, fld)
-        self.keys(tbl, fld, {"name", "polygon", "box", "wall", "known"}, {"name"})
+        self.keys(tbl, fld, {"name", "polygon", "box", "wall", "known", "landmark"}, {"name"})
         name = self.string(tbl["name"], f"{fld}.name")
         shapes = [k for k in ("polygon", "box", "wall") if k in tbl]
         if len(shapes) != 1:
@@ -422,7 +493,16 @@ class _Parser:
         if detail:
             raise self.err(sub, detail)
         known = self.boolean(tbl.get("known", True), f"{fld}.known")
-        return ObstacleSpec(name=name, polygon=poly, known=known)
+        landmark = self.boolean(tbl.get("landmark", False), f"{fld}.landmark")
+        if landmark:
+            size = max(math.dist(a, b) for a in poly for b in poly)
+            if size > LANDMARK_MAX_SIZE:
+                raise self.err(
+                    f"{fld}.landmark",
+                    f"a landmark is a post at most {LANDMARK_MAX_SIZE} m across; "
+                    f"{name!r} is {size:.3g} m across",
+                )
+        return ObstacleSpec(name=name, polygon=poly, known=known, landmark=landmark)
 
     def dynamic(self, value: Any, fld: str, bounds: tuple[float, ...]) -> DynamicObstacleSpec:
         tbl = self.table(value, fld)
@@ -447,7 +527,12 @@ class _Parser:
 
     def robot(self, value: Any, fld: str, world: WorldSpec) -> RobotSpec:
         tbl = self.table(value, fld)
-        self.keys(tbl, fld, {"id", "start", "params", "odometry_error", "sensors"}, {"id", "start"})
+        self.keys(
+            tbl,
+            fld,
+            {"id", "start", "params", "odometry_error", "sensors", "goal", "points"},
+            {"id", "start"},
+        )
         rid = self.string(tbl["id"], f"{fld}.id")
         if not is_chunk(rid):
             raise self.err(
@@ -480,37 +565,45 @@ class _Parser:
         r = params.radius
         if not (b[0] + r <= start[0] <= b[2] - r and b[1] + r <= start[1] <= b[3] - r):
             raise self.err(f"{fld}.start", "the robot's body crosses the world's bounds")
+        points = self.task_points(tbl, fld, world) if "points" in tbl else None
+        goal = self.task_goal(tbl["goal"], f"{fld}.goal", world) if "goal" in tbl else None
+        if goal is not None and points is not None:
+            raise self.err(fld, "give a robot its own goal or its own points, not both")
         return RobotSpec(
             id=rid,
             start=(start[0], start[1], start[2]),
             params=params,
             odometry_error=odo,
             sensors=sensors,
+            goal=goal,
+            points=points,
         )
+
+    def task_points(self, tbl: dict[str, Any], fld: str, world: WorldSpec) -> tuple[Point, ...]:
+        """``tbl["points"]``: plan points inside the world's bounds."""
+        points = self.points(tbl["points"], f"{fld}.points")
+        for i, p in enumerate(points):
+            self.inside(p, world.bounds, f"{fld}.points[{i}]")
+        return points
+
+    def task_goal(self, g: Any, fld: str, world: WorldSpec) -> str | Point:
+        """A goal: a place of the world, or an (x, y) point inside its bounds."""
+        if isinstance(g, str):
+            if g not in world.places:
+                raise self.err(
+                    fld,
+                    f"unknown place {g!r} (places: {', '.join(sorted(world.places)) or 'none'})",
+                )
+            return g
+        gp = self.point(g, fld)
+        self.inside(gp, world.bounds, fld)
+        return (gp[0], gp[1])
 
     def task(self, value: Any, world: WorldSpec) -> TaskSpec:
         tbl = self.table(value, "task")
         self.keys(tbl, "task", {f.name for f in dataclasses.fields(TaskSpec)}, set())
-        points = None
-        if "points" in tbl:
-            points = self.points(tbl["points"], "task.points")
-            for i, p in enumerate(points):
-                self.inside(p, world.bounds, f"task.points[{i}]")
-        goal: str | Point | None = None
-        if "goal" in tbl:
-            g = tbl["goal"]
-            if isinstance(g, str):
-                if g not in world.places:
-                    raise self.err(
-                        "task.goal",
-                        f"unknown place {g!r} (places: "
-                        f"{', '.join(sorted(world.places)) or 'none'})",
-                    )
-                goal = g
-            else:
-                gp = self.point(g, "task.goal")
-                self.inside(gp, world.bounds, "task.goal")
-                goal = (gp[0], gp[1])
+        points = self.task_points(tbl, "task", world) if "points" in tbl else None
+        goal = self.task_goal(tbl["goal"], "task.goal", world) if "goal" in tbl else None
         timeout = tbl.get("goal_timeout")
         return TaskSpec(
             points=points,
@@ -665,6 +758,7 @@ OVERRIDES: dict[str, tuple[str, Any, str]] = {
     "odometry_error": ("robots", _parse_bool, "odometry error model on all robots"),
     "sonar": ("robots", _parse_bool, "sonar ring on all robots"),
     "laser": ("robots", _parse_bool, "laser on all robots"),
+    "robots": ("fleet", _parse_int, "replicate the scenario's one robot N times (sim.fleet)"),
 }
 """``--set key=value`` overrides: key -> (section, parser, help). ``task.<key>`` also works."""
 
@@ -702,6 +796,8 @@ def _apply_overrides(data: dict[str, Any], overrides: dict[str, str], path: Path
                 task[key] = value
         elif where == "top":
             data[key] = value
+        elif where == "fleet":
+            continue  # applied to the parsed scenario (load_scenario)
         else:
             for robot in data.get("robots", []):
                 if not isinstance(robot, dict):
@@ -740,4 +836,14 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, str] | None = N
         raise ScenarioError(path, "<file>", f"cannot read: {exc}") from None
     if overrides:
         _apply_overrides(data, overrides, path)
-    return Scenario.from_dict(data, path)
+    scenario = Scenario.from_dict(data, path)
+    key = next((k for k in (overrides or {}) if k in ("robots", "task.robots")), None)
+    if key is not None:
+        from sim.fleet import FleetError, replicate
+
+        n = _parse_int(str((overrides or {})[key]))
+        try:
+            scenario = replicate(scenario, n)
+        except FleetError as exc:
+            raise ScenarioError(path, f"--set {key}", str(exc)) from None
+    return scenario

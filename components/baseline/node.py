@@ -183,9 +183,10 @@ def build_core(scenario: Any, robot_id: str, args: argparse.Namespace) -> Baseli
     )
 
 
-def task_points(scenario: Any) -> list[tuple[float, float]] | None:
-    """The scenario task's goals: its points, else its goal (a place or (x, y))."""
-    task = scenario.task
+def task_points(scenario: Any, robot: str | None = None) -> list[tuple[float, float]] | None:
+    """The goals of ``robot``'s task (the scenario's, or the robot's own in a fleet): its
+    points, else its goal (a place or (x, y))."""
+    task = scenario.task_for(robot) if robot is not None else scenario.task
     if task.points:
         return [tuple(p) for p in task.points]
     if isinstance(task.goal, str):
@@ -239,7 +240,7 @@ class BaselineNode:
         self.robot = robot
         self.scenario = scenario
         self.bounds = tuple(float(v) for v in scenario.world.bounds)
-        self.pending_task = task_points(scenario) if use_task else None
+        self.pending_task = task_points(scenario, robot) if use_task else None
         self.bad_goals = 0
         self.last_id = 0  # the highest plan id seen or given to a goal
         self.k_cmd = keys.cmd_vel(robot)

@@ -965,9 +965,10 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
     if args.points is not None:
         fixed = args.points
     elif args.fixed:
-        if not sc.task.points:
+        own = sc.task_for(robot.id).points
+        if not own:
             raise ValueError(f"scenario {sc.path}: field 'task.points': --fixed needs plan points")
-        fixed = tuple(sc.task.points)
+        fixed = tuple(own)
     planner = GridPlanner(world=sc.world, places=sc.world.places, config=pcfg)
     if fixed is not None:
         try:

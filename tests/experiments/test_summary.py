@@ -68,7 +68,7 @@ def test_summary_without_motion_or_done() -> None:
 
 
 def test_cpu_percent_of_each_component() -> None:
-    child = SimpleNamespace(cpu_used=lambda: 1.0, comp=SimpleNamespace(name="radic"))
+    child = SimpleNamespace(cpu_used=lambda: 1.0, label="radic")
     launcher = SimpleNamespace(
         t_ready_sim=2.0, progress=SimpleNamespace(t_sim=12.0), children=[child]
     )

@@ -56,6 +56,17 @@ SAMPLES: list[m.Message] = [
         repulsors=((0.2, 0.1, 0.8),),
     ),
     m.RadicVectors(t=16.0, reactive=(0.5, -0.1), goal=(2.9, 0.4), result=(3.4, 0.3), q=0.7),
+    m.Steps(
+        t=18.0,
+        plan_id=1,
+        steps=(("goto", "field-1", (4.2, 0.8)), ("face", "", (1.57,)), ("seek", "field", ())),
+        append=True,
+    ),
+    m.Landmarks(
+        t=17.0,
+        landmarks=(m.Landmark(id="post-a", x=1.25, y=-0.5), m.Landmark(id="L1", x=3.0, y=0.75)),
+        age=(0.0, 2.5),
+    ),
 ]
 
 
