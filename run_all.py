@@ -42,6 +42,7 @@ from launcher.description import (
     load_extra,
     load_launch_file,
     load_mode,
+    uses_placeholder,
 )
 from launcher.run import EXIT_BAD_INPUT, Launcher, Options
 from protocol import keys
@@ -106,6 +107,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         type=float,
         metavar="S",
         help="stop after this many seconds of sim time (default: the scenario's)",
+    )
+    p.add_argument(
+        "--script",
+        type=Path,
+        metavar="FILE",
+        help="a sequencer's steps (goto, face, wait, seek field), for a launch whose "
+        "commands use {script}, e.g. --mode sequencer",
     )
     p.add_argument("--robot", default=keys.DEFAULT_ROBOT, help="robot id (default: %(default)s)")
     p.add_argument(
@@ -248,6 +256,14 @@ def resolve(args: argparse.Namespace) -> tuple[Options, Any]:
         raise LaunchError(f"--checkpoint-dir {args.checkpoint_dir}: not a directory")
     launch = load_launch_file(args.launch) if args.launch is not None else load_mode(args.mode)
     launch = apply_swaps(launch, args.swap)
+    started = launch
+    if only is not None:  # the components run elsewhere need nothing of this launcher
+        started = replace(launch, components=tuple(c for c in launch.components if c.name in only))
+    if uses_placeholder(started, "script"):
+        if args.script is None:
+            raise LaunchError(f"mode {launch.name!r} needs --script FILE (its steps)")
+        if not args.script.is_file():
+            raise LaunchError(f"--script {args.script}: no such file")
     mcap = args.record is not None and args.record.suffix.lower() == ".mcap"
     if args.view or mcap:
         launch = add_components(launch, viewer_components(args, mcap))
@@ -288,6 +304,7 @@ def resolve(args: argparse.Namespace) -> tuple[Options, Any]:
         picture=args.record.with_suffix(".png") if args.record is not None else None,
         checkpoint_dir=args.checkpoint_dir,
         secure=args.secure,
+        script=args.script.resolve() if args.script is not None else None,
     )
     return opts, scenario
 

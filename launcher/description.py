@@ -35,7 +35,8 @@ A launch file is TOML::
 
 The built-in modes are the files in ``launch/`` at the repository's root. Commands may use
 the placeholders ``{python}``, ``{bus}``, ``{scenario}``, ``{sets}``, ``{rtf}``, ``{robot}``,
-``{connect}`` and ``{seed}`` (:func:`resolve_command`).
+``{connect}``, ``{seed}`` and ``{script}`` (the file ``run_all.py --script`` names; a launch
+that uses it needs one) (:func:`resolve_command`).
 
 An *extra* is a launch fragment in ``launch/extras/`` (only ``[[component]]`` tables) that
 the launcher adds to any mode on request (:func:`load_extra`, :func:`add_components`):
@@ -423,6 +424,12 @@ class Context:
     sets: tuple[str, ...]
     rtf: float
     seed: int = 0
+    script: str = ""
+
+
+def uses_placeholder(launch: Launch, name: str) -> bool:
+    """Whether any component's command uses the placeholder ``{name}``."""
+    return any("{" + name + "}" in part for c in launch.components for part in c.command)
 
 
 def resolve_command(comp: Component, ctx: Context) -> list[str]:
@@ -441,6 +448,7 @@ def resolve_command(comp: Component, ctx: Context) -> list[str]:
         "scenario": ctx.scenario,
         "rtf": f"{ctx.rtf:g}",
         "seed": str(ctx.seed),
+        "script": ctx.script,
     }
     argv: list[str] = []
     for part in comp.command:

@@ -5,10 +5,22 @@ The metrics themselves are :mod:`experiments.metrics` (numpy only, unit-tested):
 implementation for the ``--json`` summary and the experiments' tables. What the referee
 watches is data (:class:`launcher.description.RefereeSpec`), so nothing here depends on
 which components run.
+
+**Steps (Fig. 3-B).** When a sequencer's steps messages appear on
+``robot/<id>/sequencer/steps`` (:meth:`Progress.on_steps`), RADIC's events about their
+ids are the steps' progress (``reached``/``skipped`` per step index, one terminal event
+per message), and the run is judged on them: ``done`` once every message seen has
+ended, ``ok`` when each ended ``done`` (or was superseded by a later one), no step was
+skipped, nothing was rejected and nothing touched anything. For each seek step reached,
+the summary's ``seek`` list gives the point found (the ground-truth pose at the event's
+sim time, where the seek condition held), the field's strength there and the field's
+strongest point (the scenario's field, :mod:`radic.sequencer.field`, set with
+:meth:`Progress.use_field`), and the distance between the two.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -17,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from experiments import metrics
-from protocol.messages import Plan, PlannerEvent, RadicEvent, RadicStatus, Truth
+from protocol.messages import Plan, PlannerEvent, RadicEvent, RadicStatus, Steps, Truth
 
 SEEN_PLANS = 64
 """Plans (and foreign rejections) remembered by id: a flood of strangers' plans stays small."""
@@ -93,6 +105,21 @@ class Progress:
     """Judge progress from ground truth (no navigator reports it), not from events."""
     wander: bool = False
     """With no task (no points, no goal), a run that moved without contact is ok."""
+
+    steps: dict[int, tuple[Any, ...]] = field(default_factory=dict)
+    """A sequencer's steps messages seen, by id (their :class:`protocol.messages.Step` s)."""
+    steps_reached: dict[int, set[int]] = field(default_factory=dict)
+    steps_skipped: dict[int, set[int]] = field(default_factory=dict)
+    steps_ended: dict[int, str] = field(default_factory=dict)
+    steps_more: bool = False
+    """The newest steps message said more follow (:meth:`on_steps`)."""
+    """Steps id -> its terminal event's kind."""
+    seeks: list[dict[str, Any]] = field(default_factory=list)
+    """One entry per seek step reached: steps id, step index, t [s], and the point RADIC
+    believed it was at (``estimate`` [m]); :meth:`summary` adds the truth."""
+    field_spec: Any = None
+    """The scenario's transmission field (a :class:`radic.sequencer.field.FieldSpec`), or
+    None: what a seek step's point found is judged against."""
 
     clock_refused: int = 0
     """sim/clock messages refused as implausible (:meth:`on_clock`)."""
@@ -187,11 +214,100 @@ class Progress:
         if msg.plan_id is not None and msg.plan_id != self.plan_id and msg.plan_id in self.seen:
             self._follow(msg.plan_id)
 
+    def use_field(self, scenario: Any) -> None:
+        """Judge seek steps against ``scenario``'s field (its ``field-*`` places and its
+        ``[field]`` table), if it has one."""
+        from radic.sequencer.field import scenario_field
+
+        spec = scenario_field(scenario)
+        self.field_spec = spec if spec.points else None
+
+    def on_steps(self, msg: Steps) -> None:
+        """A sequencer's steps message: RADIC's events about its id are steps from now on.
+        While the newest says ``more`` (a person typing steps), the sequence is not done
+        even when every message so far has ended."""
+        self.steps[msg.plan_id] = msg.steps
+        self.steps_more = msg.more
+        while len(self.steps) > SEEN_PLANS:
+            old = next(iter(self.steps))
+            del self.steps[old]
+            self.steps_reached.pop(old, None)
+            self.steps_skipped.pop(old, None)
+            self.steps_ended.pop(old, None)
+        self.done = False
+
+    def _step_event(self, msg: RadicEvent) -> None:
+        """Progress of a steps message: per step, and its end."""
+        pid, kind = msg.plan_id, msg.kind
+        entries = self.steps[pid]
+        if kind in ("reached", "moved") and msg.index is not None:
+            self.steps_reached.setdefault(pid, set()).add(msg.index)
+            if 0 <= msg.index < len(entries) and entries[msg.index].kind == "seek":
+                self.seeks.append(
+                    {
+                        "steps": pid,
+                        "step": msg.index,
+                        "t": msg.t,
+                        "estimate": None if msg.x is None else [msg.x, msg.y],
+                        "reason": msg.reason,
+                    }
+                )
+        elif kind == "skipped" and msg.index is not None:
+            self.steps_skipped.setdefault(pid, set()).add(msg.index)
+        elif kind in ("done", "superseded", "cancelled", "rejected"):
+            self.steps_ended.setdefault(pid, kind)
+            if kind == "rejected":
+                self.rejected.append(f"steps {pid} rejected: {msg.reason}")
+            if not self.steps_more and all(p in self.steps_ended for p in self.steps):
+                self.done = True
+                self.t_end = msg.t
+                if self.i_end is None:
+                    self.i_end = len(self.trajectory)
+
+    def truth_at(self, t: float) -> tuple[float, float] | None:
+        """The ground-truth position [m] at sim time t [s] (the nearest sample), or None."""
+        traj = self.trajectory
+        if not traj:
+            return None
+        i = bisect.bisect_left([s[0] for s in traj], t)
+        near = [k for k in (i - 1, i) if 0 <= k < len(traj)]
+        k = min(near, key=lambda k: abs(traj[k][0] - t))
+        return traj[k][1], traj[k][2]
+
+    def steps_summary(self) -> dict[str, Any]:
+        """The summary's fields for steps: counts, and each seek step's point found."""
+        out: dict[str, Any] = {
+            "steps_total": sum(len(e) for e in self.steps.values()),
+            "steps_done": sum(len(r) for r in self.steps_reached.values()),
+            "steps_skipped": sum(len(r) for r in self.steps_skipped.values()),
+            "steps_ended": {str(k): v for k, v in self.steps_ended.items()},
+        }
+        seeks = []
+        best = self.field_spec.strongest() if self.field_spec is not None else None
+        for s in self.seeks:
+            entry = dict(s)
+            found = self.truth_at(s["t"])
+            entry["found"] = None if found is None else [round(found[0], 4), round(found[1], 4)]
+            if best is not None and found is not None:
+                name, p = best
+                entry["strength"] = round(self.field_spec.strength_at(*found), 4)
+                entry["field_max"] = [p.x, p.y]
+                entry["field_max_place"] = name
+                entry["field_max_strength"] = p.strength
+                entry["error_m"] = round(math.dist(found, (p.x, p.y)), 4)
+            seeks.append(entry)
+        out["seek"] = seeks
+        return out
+
     def on_event(self, msg: RadicEvent) -> None:
         """Track reached / skipped / done for the current plan. A rejection fails the
         run only for one of our plans (:meth:`own`); superseded and cancelled end one of
-        our plans without failing (a newer plan is followed, or the run is not done)."""
+        our plans without failing (a newer plan is followed, or the run is not done).
+        Events about a steps message seen go to the steps' progress instead."""
         self.events.append(msg.to_dict())
+        if msg.plan_id in self.steps:
+            self._step_event(msg)
+            return
         if msg.kind == "rejected":
             if msg.plan_id in self.ours:
                 self.rejected.append(msg.reason)
@@ -250,6 +366,17 @@ class Progress:
         if self.estimates and self.trajectory:
             extra["loc_error_m"] = round(self.localization_error(), 4)
         reached, done = len(self.reached), self.done
+        skipped = len(self.skipped)
+        if self.steps:
+            # a sequencer's steps are the task: judged on RADIC's reports about them
+            extra.update(self.steps_summary())
+            total, reached, skipped = (
+                extra["steps_total"],
+                extra["steps_done"],
+                extra["steps_skipped"],
+            )
+            ended_well = all(k in ("done", "superseded") for k in self.steps_ended.values())
+            done = done and ended_well and "done" in self.steps_ended.values()
         if self.by_truth and self.points and "truth_reached" in extra:
             # no navigator reports progress: the ground-truth referee is all there is
             reached = extra["truth_reached"]
@@ -258,19 +385,21 @@ class Progress:
         # every point was reached. Only a task without points or a goal (wandering) may
         # have no points to count; with a task and nothing counted, nothing was done.
         wandering = self.wander and not self.points and not self.has_goal
+        # steps need not move the robot (a script may only wait and turn)
+        moved = self.distance >= MIN_MOTION_M or bool(self.steps)
         ok = (
             failed is None
             and not self.rejected
             and self.contacts == 0
-            and self.distance >= MIN_MOTION_M
-            and (done and not self.skipped if total else wandering)
+            and moved
+            and (done and not skipped if total else wandering)
         )
         return {
             "ok": bool(ok),
             "mode": mode,
             "reached": reached,
             "moved": len(self.moved),
-            "skipped": len(self.skipped),
+            "skipped": skipped,
             "total": total,
             "sim_time_s": round(max(0.0, end - start), 3),
             "distance_m": round(self.distance, 3),

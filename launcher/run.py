@@ -36,6 +36,7 @@ from protocol.messages import (
     Pose,
     RadicEvent,
     RadicStatus,
+    Steps,
     Truth,
 )
 
@@ -78,6 +79,8 @@ class Options:
     picture: Path | None = None
     """Where the run's picture goes (``--record FILE``: FILE.png); None: the run folder's
     ``run.png`` for a run without ``--json`` (the demo), else no picture."""
+    script: Path | None = None
+    """``--script FILE``: what the ``{script}`` placeholder stands for (a sequencer's steps)."""
 
 
 def robot_task(scenario: Any, robot: str | None) -> Any:
@@ -151,6 +154,7 @@ class Launcher:
             sets=opts.sets,
             rtf=opts.rtf,
             seed=scenario.seed if scenario is not None else 0,
+            script=str(opts.script) if opts.script is not None else "",
         )
         self.robots = self._robot_ids()
         self.fleet = len(self.robots) > 1
@@ -219,6 +223,7 @@ class Launcher:
                 prog.points = (goal_point(self.scenario, robot),)
             else:
                 prog.points = tuple(task.points or ())
+            prog.use_field(self.scenario)  # a seek step's point found is judged against it
         return prog
 
     @property
@@ -421,6 +426,8 @@ class Launcher:
             subs[robot, "plan"] = self.bus.subscribe(keys.plan(robot), Plan, Fifo())
             key = keys.planner_events(robot)
             subs[robot, "planner"] = self.bus.subscribe(key, PlannerEvent, Fifo())
+            key = keys.sequencer_steps(robot)
+            subs[robot, "steps"] = self.bus.subscribe(key, Steps, Fifo())
             if spec.status:
                 key = keys.robot_key(robot, spec.status)
                 subs[robot, "status"] = self.bus.subscribe(key, RadicStatus, Latest())
@@ -456,6 +463,8 @@ class Launcher:
                     prog.estimates.append((msg.t, msg.x, msg.y, msg.theta))
                 elif name == "plan":
                     prog.on_plan(msg)
+                elif name == "steps":
+                    prog.on_steps(msg)
 
         await asyncio.gather(*(pump(r, n) for r, n in subs))
 

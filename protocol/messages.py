@@ -812,30 +812,50 @@ class Landmarks(Message):
             )
 
 
-StepEntry = tuple[str, str, tuple[float, ...]]
-"""One sequencer step on the wire: [kind, target, args] (see :class:`Steps`)."""
+class Step(Record, frozen=True):
+    """One step of :class:`Steps`, a map with ``kind`` and the fields of that kind:
+
+    * goto: ``x``, ``y`` [m, map frame], or a ``place`` name (the receiver resolves it;
+      with both, the point is driven to and the place is its label);
+    * face: ``heading`` [rad, map frame], or the point ``x``, ``y`` [m] or ``place`` to
+      face;
+    * wait: ``seconds`` [s of sim time] > 0;
+    * seek: optional ``strength`` [1] > 0, the least field strength that ends the search.
+    """
+
+    kind: str
+    place: str | None = None
+    x: float | None = None
+    y: float | None = None
+    heading: float | None = None
+    seconds: float | None = None
+    strength: float | None = None
+
+
+STEP_KINDS = ("goto", "face", "wait", "seek")
+"""The kinds of :class:`Step`."""
 
 
 @message
 class Steps(Message):
     """Discrete steps for RADIC's sequencer adapter (Fig. 3-B), done in order.
 
-    ``steps`` [[kind, target, args], ...]: ``kind`` one of goto, face, wait, seek;
-    ``target`` a label (a place name, ``field`` for seek, or ""); ``args`` numbers by kind:
-    goto [x, y] [m, map frame] (or [] with a place name: the receiver resolves it); face
-    [heading] [rad, map frame], [x, y] [m] (face that point) or [] with a place name; wait
-    [seconds] [s of sim time]; seek [] or [strength] [1] (the least field strength that
-    ends the search). The receiver validates each step and rejects the whole message
-    with a reason naming ``steps[i]``. ``append``: queue the steps behind those already
-    given (each message keeps its ``plan_id`` and gets its own terminal event) instead
-    of replacing them; no steps with ``append`` false cancels every step given."""
+    ``steps`` [{kind, ...}, ...]: see :class:`Step`. The receiver validates each step
+    (the kind's fields present and no others) and rejects the whole message with a reason
+    naming ``steps[i]`` and the field. ``append``: queue the steps behind those already
+    given (each message keeps its ``plan_id`` and gets its own terminal event) instead of
+    replacing them; no steps with ``append`` false cancels every step given. ``more``:
+    more steps follow (a sequencer reading a person's lines): a referee judges the
+    sequence done only after a message without it; no steps with ``append`` true is such
+    an end marker, which the receiver acknowledges ``done`` at once."""
 
     __reliable__ = True
 
     t: float
     plan_id: int
-    steps: tuple[StepEntry, ...]
+    steps: tuple[Step, ...]
     append: bool = False
+    more: bool = False
 
 
 __all__ = [
@@ -862,7 +882,9 @@ __all__ = [
     "RadicStatus",
     "RadicVectors",
     "Scan",
+    "STEP_KINDS",
     "Sonar",
+    "Step",
     "Steps",
     "Truth",
     "World",

@@ -52,6 +52,7 @@ from protocol.messages import (
     Record,
     Scan,
     Sonar,
+    Steps,
     Truth,
     World,
 )
@@ -89,6 +90,7 @@ ROBOT_TOPICS: dict[str, type[Message]] = {
     keys.leaf(keys.baseline_pose): Pose,
     keys.leaf(keys.nav_events): RadicEvent,
     keys.leaf(keys.localizer_pose): Pose,
+    keys.leaf(keys.sequencer_steps): Steps,
     keys.leaf(keys.faults): Fault,
 }
 """Message type by robot key leaf (``robot/<id>/<leaf>``), as the wire contract lists them.

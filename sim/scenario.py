@@ -40,6 +40,11 @@ frame, REP-103)::
     odometry_error = {enabled = false}  # optional: sim.robot.OdometryError fields
     sensors = {sonar = true, laser = true}
 
+    [field]                          # optional: the §5.4 transmission field, whose points
+    falloff = 0.5                    # are the places named field-*; strength lost per
+    strength = {field-1 = 0.6}       # metre [1/m]; peak strength [1] of each point
+                                     # (1 for those not named)
+
     [task]
     points = [[x, y], ...]           # optional plan points
     goal = "kitchen"                 # optional: a place name or [x, y]
@@ -69,6 +74,11 @@ from protocol.keys import is_chunk
 from sim.robot import OdometryError, RobotParams
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+
+FIELD_PREFIX = "field-"
+"""Places whose name starts with this are the transmission field's points (§5.4)."""
+FIELD_FALLOFF = 0.5
+"""The field's default falloff [1/m]: strength lost per metre from a point."""
 
 Point = tuple[float, float]
 Polygon = tuple[Point, ...]
@@ -287,6 +297,10 @@ class Scenario:
     task: TaskSpec
     seed: int = 0
     description: str = ""
+    field_falloff: float = FIELD_FALLOFF
+    """The transmission field's falloff [1/m] (``[field] falloff``)."""
+    field_strength: dict[str, float] = field(default_factory=dict)
+    """Peak strength [1] of the field points named in ``[field] strength`` (others: 1)."""
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-dict form, TOML-shaped: ``Scenario.from_dict(s.to_dict(), s.path)`` == s."""
@@ -299,6 +313,8 @@ class Scenario:
         }
         if self.description:
             out["description"] = self.description
+        if self.field_strength or self.field_falloff != FIELD_FALLOFF:
+            out["field"] = {"falloff": self.field_falloff, "strength": dict(self.field_strength)}
         return out
 
     @classmethod
@@ -399,7 +415,7 @@ class _Parser:
         self.keys(
             data,
             "",
-            {"name", "description", "seed", "world", "robots", "task"},
+            {"name", "description", "seed", "world", "robots", "task", "field"},
             {"world", "robots"},
         )
         name = self.string(data.get("name", self.path.stem), "name")
@@ -419,6 +435,7 @@ class _Parser:
             if rid in ids[:i]:
                 raise self.err(f"robots[{i}].id", f"duplicate robot id {rid!r}")
         task = self.task(data.get("task", {}), world)
+        falloff, strength = self.field(data.get("field", {}), world)
         return Scenario(
             name=name,
             path=str(self.path),
@@ -427,7 +444,25 @@ class _Parser:
             task=task,
             seed=seed,
             description=description,
+            field_falloff=falloff,
+            field_strength=strength,
         )
+
+    def field(self, value: Any, world: WorldSpec) -> tuple[float, dict[str, float]]:
+        tbl = self.table(value, "field")
+        self.keys(tbl, "field", {"falloff", "strength"}, set())
+        falloff = self.number(tbl.get("falloff", FIELD_FALLOFF), "field.falloff", positive=True)
+        strength: dict[str, float] = {}
+        points = sorted(n for n in world.places if n.startswith(FIELD_PREFIX))
+        for name, v in self.table(tbl.get("strength", {}), "field.strength").items():
+            if name not in points:
+                raise self.err(
+                    f"field.strength.{name}",
+                    f"no field point of that name (places named {FIELD_PREFIX}*: "
+                    f"{', '.join(points) or 'none'})",
+                )
+            strength[name] = self.number(v, f"field.strength.{name}", positive=True)
+        return falloff, strength
 
     def world(self, value: Any) -> WorldSpec:
         tbl = self.table(value, "world")

@@ -35,7 +35,9 @@ def test_three_robots_each_reach_their_own_points_and_see_each_other() -> None:
     assert set(s["robots"]) == {"r1", "r2", "r3"}
     for rid, own in s["robots"].items():
         assert own["ok"] and own["contacts"] == 0, (rid, own)
-        assert own["truth_reached"] == own["total"] >= 1, (rid, own)
+        # a goal another robot stood by may be reached moved clear of it ("moved"): the
+        # truth then passes near it, not through it
+        assert own["total"] >= 1 and own["truth_reached"] + own["moved"] >= own["total"], own
         assert set(own["cpu_percent"]) == {"reactive", "planner", "radic"}
     assert s["reached"] == sum(r["reached"] for r in s["robots"].values())
     assert {"sim", "radic@r1", "radic@r2", "radic@r3"} <= set(s["cpu_percent"])

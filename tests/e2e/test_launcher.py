@@ -235,6 +235,7 @@ def test_modes_resolve_to_the_design_components() -> None:
         "radic-only": ["sim", "reactive", "radic"],
         "reactive": ["sim", "reactive"],
         "baseline": ["sim", "baseline"],
+        "sequencer": ["sim", "reactive", "radic", "sequencer"],
     }
     hybrid = {c.name: c for c in mode_components("hybrid")}
     assert hybrid["reactive"].remaps == {"cmd_vel": "reactive/cmd_vel"}
@@ -345,12 +346,13 @@ def test_every_key_a_mode_reads_has_a_writer_and_the_base_has_one_driver() -> No
             "radic-only": "radic",
             "reactive": "reactive",
             "baseline": "baseline",
+            "sequencer": "radic",
         }[mode]
         assert drivers == [expected]
 
 
 @pytest.mark.parametrize(
-    "mode", ["hybrid", "hybrid-localized", "radic-only", "reactive", "baseline"]
+    "mode", ["hybrid", "hybrid-localized", "radic-only", "reactive", "baseline", "sequencer"]
 )
 def test_each_components_spec_reads_and_writes_what_its_launch_description_says(mode) -> None:
     """The process graph is data on both sides: every built-in component's node spec, built
@@ -370,6 +372,7 @@ def test_each_components_spec_reads_and_writes_what_its_launch_description_says(
         scenario=launch.default_scenario,
         sets=(),
         rtf=1.0,
+        script=str(ROOT / "sim" / "scenarios" / "planet.seq"),  # the sequencer mode's steps
     )
     for comp in launch.components:
         argv = run_all.resolve_command(comp, ctx)

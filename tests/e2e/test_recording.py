@@ -52,6 +52,10 @@ SIM_LIMIT_S = 24.0
 WALL_TIMEOUT = 180.0
 R = keys.DEFAULT_ROBOT
 BOUNDS = (-1.5, -2.25, 4.5, 3.75)  # sim/scenarios/square.toml
+HAIR = 1e-3
+"""[m/s, rad/s] what two runs of RADIC on the same inputs may differ by, when two inputs
+met at the router within microseconds reach RADIC in the other order (see the test)."""
+
 RADIC_INPUTS = ("reactive/cmd_vel", "encoders", "plan", "scan", "sonar", "sim/clock")
 
 
@@ -461,11 +465,11 @@ async def test_radic_replayed_alone_reproduces_its_commands(
 
     common = [t for t in a if t in b]
     window = [t for t in common if t < until]
-    exact = differing(window, 1e-9, 1e-9)
+    exact = differing(window, HAIR, HAIR)
     close = differing(common, 0.01, 0.05)
     report = (
         f"live stamps {len(a)}, replayed {len(b)}, {len(common)} in both; recording complete "
-        f"in [{t0}, {until}): {len(window)} stamps; exact differences {exact[:3]}; "
+        f"in [{t0}, {until}): {len(window)} stamps; differences over {HAIR} {exact[:3]}; "
         f"differences over 0.01 m/s or 0.05 rad/s {len(close)}: {close[:3]}"
     )
     # Exact up to the first input the recording may have lost (a subscriber that falls
@@ -474,7 +478,9 @@ async def test_radic_replayed_alone_reproduces_its_commands(
     # for a few stamps: two publishers' samples (the simulator's next tick, the reactive
     # layer's late command) that meet at the router within microseconds can reach RADIC in
     # the other order than the router stamped them (the recording's order), and each such
-    # swap changes one command by a hair. A real dependence on anything but the inputs
-    # shows on many stamps at once.
+    # swap changes the commands by a hair: one command, or, when the swap shifts the
+    # dead-reckoned pose a command used, every later one by some 1e-4 (seen once in a
+    # loaded full-suite run: 240 stamps off by 2e-4 rad/s). A real dependence on anything
+    # but the inputs (the wall clock, a thread's timing) shows far above that.
     assert len(exact) <= max(2, 0.02 * len(window)), report
     assert len(common) >= 0.9 * len(a) and len(close) <= 0.05 * len(common), report

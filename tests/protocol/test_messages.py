@@ -59,7 +59,11 @@ SAMPLES: list[m.Message] = [
     m.Steps(
         t=18.0,
         plan_id=1,
-        steps=(("goto", "field-1", (4.2, 0.8)), ("face", "", (1.57,)), ("seek", "field", ())),
+        steps=(
+            m.Step(kind="goto", place="field-1", x=4.2, y=0.8),
+            m.Step(kind="face", heading=1.57),
+            m.Step(kind="seek"),
+        ),
         append=True,
     ),
     m.Landmarks(
