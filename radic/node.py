@@ -377,24 +377,7 @@ class RadicNode:
             self._save(self.last_t)
 
     def _events(self, events: list[NavEvent]) -> Out:
-        out: Out = []
-        for e in events:
-            log.info("event %s plan=%d index=%s %s", e.kind, e.plan_id, e.index, e.reason)
-            out.append(
-                (
-                    self.k_events,
-                    RadicEvent(
-                        t=e.t,
-                        plan_id=e.plan_id,
-                        kind=e.kind,
-                        index=e.index,
-                        reason=e.reason,
-                        x=e.x,
-                        y=e.y,
-                    ),
-                )
-            )
-        return out
+        return event_messages(self.k_events, events)
 
     def status(self, t: float) -> RadicStatus:
         """The current status message at sim time t [s]."""
@@ -624,6 +607,19 @@ class RadicNode:
 
 
 # --- configuration from scenario and CLI --------------------------------------------
+
+
+def event_messages(key: str, events: list[NavEvent], what: str = "plan") -> Out:
+    """The navigator's events as RadicEvent messages on ``key``, each logged (``what``
+    names the id's kind in the log: ``plan``, ``steps``)."""
+    out: Out = []
+    for e in events:
+        log.info("event %s %s=%d index=%s %s", e.kind, what, e.plan_id, e.index, e.reason)
+        msg = RadicEvent(
+            t=e.t, plan_id=e.plan_id, kind=e.kind, index=e.index, reason=e.reason, x=e.x, y=e.y
+        )
+        out.append((key, msg))
+    return out
 
 
 def _floats(text: str, n: tuple[int, ...], what: str) -> tuple[float, ...]:

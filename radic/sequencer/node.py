@@ -105,24 +105,7 @@ class SequencerNode:
         return RadicStatus(t=t, **self.radic.status())
 
     def _events(self, events: list[NavEvent]) -> Out:
-        out: Out = []
-        for e in events:
-            log.info("event %s steps=%d index=%s %s", e.kind, e.plan_id, e.index, e.reason)
-            out.append(
-                (
-                    self.k_events,
-                    RadicEvent(
-                        t=e.t,
-                        plan_id=e.plan_id,
-                        kind=e.kind,
-                        index=e.index,
-                        reason=e.reason,
-                        x=e.x,
-                        y=e.y,
-                    ),
-                )
-            )
-        return out
+        return radic_node.event_messages(self.k_events, events, "steps")
 
     def on_reactive(self, msg: CmdVel) -> Out:
         """One intercepted command -> exactly one cmd_vel (F3), plus events and status."""
