@@ -30,6 +30,8 @@ from typing import Any
 from radic.core import NoBlocking, Radic
 from radic.dead_reckoning import OdomPose
 from radic.virtual_sensors import FieldAdapter, FieldPoint
+from sim.scenario import FIELD_FALLOFF as DEFAULT_FALLOFF
+from sim.scenario import FIELD_PREFIX
 
 __all__ = [
     "FIELD_PREFIX",
@@ -40,11 +42,6 @@ __all__ = [
     "load_field",
     "scenario_field",
 ]
-
-FIELD_PREFIX = "field-"
-"""Places whose name starts with this are field points."""
-DEFAULT_FALLOFF = 0.5
-"""[1/m] the field detector's falloff when no field file gives one."""
 
 
 class FieldFileError(ValueError):
