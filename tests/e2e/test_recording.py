@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import math
 import struct
 import subprocess
 import sys
@@ -38,6 +37,7 @@ from protocol.bus import ZenohBus
 from protocol.messages import CmdVel, Goal
 from protocol.replay import read_raw, starting_at
 from protocol.schema import message_type
+from radic.node import RadicNode, build_parser, configure, node_spec
 from tests.conftest import ROOT, free_port, spawn, stop_logged, stop_process
 
 websockets = pytest.importorskip("websockets")
@@ -52,9 +52,6 @@ SIM_LIMIT_S = 24.0
 WALL_TIMEOUT = 180.0
 R = keys.DEFAULT_ROBOT
 BOUNDS = (-1.5, -2.25, 4.5, 3.75)  # sim/scenarios/square.toml
-HAIR = 1e-3
-"""[m/s, rad/s] what two runs of RADIC on the same inputs may differ by, when two inputs
-met at the router within microseconds reach RADIC in the other order (see the test)."""
 
 RADIC_INPUTS = ("reactive/cmd_vel", "encoders", "plan", "scan", "sonar", "sim/clock")
 
@@ -351,24 +348,23 @@ def test_the_recording_holds_every_message_and_decodes(recorded_run: dict[str, A
     assert recorded[keys.goal(R)] == COUNT and meta["radic.recording"]["robot"] == R
 
 
-def _gap_free_until(path: Path, t0: float, live: list[CmdVel]) -> float:
-    """The sim time of the first of RADIC's inputs the recording lost after ``t0``, or inf:
-    a sensor stream (10 Hz, every simulator tick) skipping a tick, or a stamp at which the
-    live RADIC answered more reactive commands than were recorded (or sent a stop: the
-    window is then shorter than it need be). A subscriber that does not keep up still loses
-    droppable samples, a different few for each (``docs/PROTOCOL.md``, "Recordings")."""
-    first = math.inf
-    for leaf in ("encoders", "scan", "sonar"):
-        ts = sorted(m.t for m in read_raw(path, [keys.robot_key(R, leaf)]) if m.t >= t0)
-        for a, b in zip(ts, ts[1:], strict=False):
-            if b - a > 0.15:
-                first = min(first, a)
-                break
-    reactive = Counter(round(m.t, 6) for m in read_raw(path, [keys.reactive_cmd_vel(R)]))
-    sensors = {round(m.t, 6) for m in read_raw(path, [keys.encoders(R)])}
-    answered = Counter(round(c.t, 6) for c in live if c.t >= t0)
-    lost = [t for t, k in answered.items() if k > reactive[t] and not (t in sensors and k == 1)]
-    return min([first, *lost])
+def _fed_in_process(path: Path, t0: float) -> list[CmdVel]:
+    """RADIC's logic (:class:`radic.node.RadicNode`, as the spawned process configures it)
+    fed the recording's inputs from ``t0`` on, in the recording's order, with nobody
+    listening to its optional streams: the cmd_vel it answers."""
+    node = RadicNode(
+        **configure(build_parser().parse_args(["--scenario", "square", "--set", "speed=0.2"]))
+    )
+    node.listening = lambda key: False
+    spec = node_spec(node)
+    inputs = {i.key: i for i in spec.inputs}
+    out: list[CmdVel] = []
+    for msg in starting_at(read_raw(path, list(inputs)), t0):
+        i = inputs[msg.key]
+        for key, sent in i.handler(i.msg_type.decode(msg.payload)) or []:
+            if key == node.k_cmd:
+                out.append(sent)
+    return out
 
 
 async def test_radic_replayed_alone_reproduces_its_commands(
@@ -450,37 +446,44 @@ async def test_radic_replayed_alone_reproduces_its_commands(
         return out
 
     a, b = by_stamp(live), by_stamp(replayed)
-    until = _gap_free_until(path, t0, live)
+    fed = _fed_in_process(path, t0)
+    # Determinism proper, where the order of the inputs is fixed: the node's logic fed the
+    # recording's inputs in the recording's order answers the same, to the bit, twice.
+    assert fed == _fed_in_process(path, t0)
+    c = by_stamp(fed)
+    assert fed, "RADIC's logic answered nothing in process"
 
-    def differing(stamps: list[float], dv: float, dw: float) -> list[tuple[Any, ...]]:
+    def differing(
+        ref: dict[float, list[tuple[float, float]]],
+        got: dict[float, list[tuple[float, float]]],
+        stamps: list[float],
+    ) -> list[tuple[Any, ...]]:
         out = []
-        # every live command at t has its twin among the replayed ones at t (the recording
+        # every reference command at t has its twin among the other's at t (the recording
         # may lack one of a pair the live RADIC sent, the replay a stop it did not)
         for t in stamps:
-            for v1, w1 in a[t]:
-                if not any(abs(v1 - v2) <= dv and abs(w1 - w2) <= dw for v2, w2 in b[t]):
-                    out.append((t, a[t], b[t]))
+            for v1, w1 in ref[t]:
+                if not any(abs(v1 - v2) <= 0.01 and abs(w1 - w2) <= 0.05 for v2, w2 in got[t]):
+                    out.append((t, ref[t], got[t]))
                     break
         return out
 
     common = [t for t in a if t in b]
-    window = [t for t in common if t < until]
-    exact = differing(window, HAIR, HAIR)
-    close = differing(common, 0.01, 0.05)
+    close = differing(a, b, common)
+    fed_common = [t for t in a if t in c]
+    fed_close = differing(a, c, fed_common)
     report = (
-        f"live stamps {len(a)}, replayed {len(b)}, {len(common)} in both; recording complete "
-        f"in [{t0}, {until}): {len(window)} stamps; differences over {HAIR} {exact[:3]}; "
-        f"differences over 0.01 m/s or 0.05 rad/s {len(close)}: {close[:3]}"
+        f"live stamps {len(a)}, replayed {len(b)}, {len(common)} in both, "
+        f"differences over 0.01 m/s or 0.05 rad/s {len(close)}: {close[:3]}; "
+        f"fed in process {len(c)}, {len(fed_common)} in both with live, "
+        f"differences {len(fed_close)}: {fed_close[:3]}"
     )
-    # Exact up to the first input the recording may have lost (a subscriber that falls
-    # behind loses droppable samples; normally none are), and close everywhere: a lost
-    # encoder reading shifts the dead-reckoned pose by micrometres, not more. "Exact" but
-    # for a few stamps: two publishers' samples (the simulator's next tick, the reactive
-    # layer's late command) that meet at the router within microseconds can reach RADIC in
-    # the other order than the router stamped them (the recording's order), and each such
-    # swap changes the commands by a hair: one command, or, when the swap shifts the
-    # dead-reckoned pose a command used, every later one by some 1e-4 (seen once in a
-    # loaded full-suite run: 240 stamps off by 2e-4 rad/s). A real dependence on anything
-    # but the inputs (the wall clock, a thread's timing) shows far above that.
-    assert len(exact) <= max(2, 0.02 * len(window)), report
+    # Close, not exact, to the live run: the live RADIC and the recorder are two
+    # subscribers, and neither sees exactly what the other does. Samples of two publishers
+    # that meet at the router within microseconds can reach them in other orders, and a
+    # subscriber that falls behind skips scans (Latest) that the other keeps. Each such
+    # difference moves the commands by some 1e-4 to 1e-3 (seen in loaded full-suite runs),
+    # for the rest of the run when it shifts the dead-reckoned pose. A real dependence on
+    # anything but the inputs (the wall clock, a thread's timing) shows far above 0.01.
+    assert len(fed_common) >= 0.9 * len(a) and len(fed_close) <= 0.05 * len(fed_common), report
     assert len(common) >= 0.9 * len(a) and len(close) <= 0.05 * len(common), report
