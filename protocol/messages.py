@@ -273,6 +273,9 @@ class Message:
     __same_length__: ClassVar[tuple[tuple[str, ...], ...]] = ()
     __ordered__: ClassVar[tuple[tuple[str, str], ...]] = ()
     __one_of__: ClassVar[tuple[tuple[str, ...], ...]] = ()
+    __unconstrained__: ClassVar[bool] = False
+    """True when the fields' types are all there is to check (no :meth:`_check_constraints`
+    work): CmdVel, Encoders... skip the call on the hot path."""
 
     def __post_init__(self) -> None:
         cls_name = type(self).__name__
@@ -281,7 +284,8 @@ class Message:
             if spec.required and value is None:
                 raise MissingField(cls_name, spec.name, "is required")
             object.__setattr__(self, spec.name, spec.check(value, cls_name, spec.name))
-        self._check_constraints()
+        if not self.__unconstrained__:
+            self._check_constraints()
 
     def _check_constraints(self) -> None:
         """Everything beyond the fields' types: choices, bounds, lengths, orderings."""
@@ -411,7 +415,8 @@ def _decode_fast(cls: type[M], fast: Callable[[bytes], Any], data: bytes) -> M |
             return None
     msg = object.__new__(cls)
     msg.__dict__.update(zip(cls.__field_names__, values, strict=True))
-    msg._check_constraints()
+    if not cls.__unconstrained__:
+        msg._check_constraints()
     return msg
 
 
@@ -486,6 +491,10 @@ def message(cls: type[M]) -> type[M]:
         or s.minimum is not None
         or s.above is not None
         or s.min_len is not None
+    )
+    cls.__unconstrained__ = (
+        not (cls.__constrained__ or cls.__same_length__ or cls.__ordered__ or cls.__one_of__)
+        and cls._check_constraints is Message._check_constraints
     )
     fields = dataclasses.fields(cls)  # type: ignore[arg-type]
     wire: list[tuple[Any, ...]] = []

@@ -131,7 +131,10 @@ class Input(Generic[M]):
     ``policy`` says which samples are handled when they arrive faster than the handler
     runs (see the threading model). ``on_invalid(key, error)`` answers a payload the codec
     refused. ``on_loop`` marks an ``async`` handler ``handler(msg, bus)`` run on the event
-    loop, which may await the bus's queries and liveliness waits.
+    loop, which may await the bus's queries and liveliness waits. ``wanted()``, if given,
+    is asked (under the lock, like a handler) before a sample is decoded: while it returns
+    False the node has no use for the input, and its samples are counted as ``skipped``
+    without being decoded (RADIC's sonar while the laser is fresh).
     """
 
     key: str
@@ -140,6 +143,7 @@ class Input(Generic[M]):
     policy: Policy = field(default_factory=Fifo)
     on_invalid: Callable[[str, ProtocolError], Out] | None = None
     on_loop: bool = False
+    wanted: Callable[[], bool] | None = None
 
 
 @dataclass(frozen=True)
@@ -218,6 +222,8 @@ class NodeSpec:
                     f"{self.name}: input {inp.key}: on_loop={inp.on_loop} but the handler is "
                     f"{'not ' if inp.on_loop else ''}a coroutine function"
                 )
+            if inp.on_loop and inp.wanted is not None:
+                raise ValueError(f"{self.name}: input {inp.key}: a loop input takes no wanted()")
 
     def reads(self) -> set[str]:
         """Every key this node subscribes to or queries."""
@@ -236,7 +242,7 @@ class NodeSpec:
 class _Slot:
     """Runtime state of one inline input."""
 
-    __slots__ = ("inp", "limit", "seq", "latest", "received", "dropped", "invalid")
+    __slots__ = ("inp", "limit", "seq", "latest", "received", "dropped", "invalid", "skipped")
 
     def __init__(self, inp: Input[Any]) -> None:
         self.inp = inp
@@ -247,6 +253,7 @@ class _Slot:
         self.received = 0
         self.dropped = 0
         self.invalid = 0
+        self.skipped = 0
 
 
 class Runner:
@@ -326,6 +333,9 @@ class Runner:
 
     def _handle(self, slot: _Slot, key: str, payload: bytes) -> None:
         inp = slot.inp
+        if inp.wanted is not None and not inp.wanted():
+            slot.skipped += 1
+            return
         try:
             msg = inp.msg_type.decode(payload)
         except ProtocolError as exc:
@@ -535,7 +545,12 @@ class Runner:
     def stats(self) -> dict[str, Any]:
         """Counters per input, plus handler errors and faults."""
         out: dict[str, Any] = {
-            s.inp.key: {"received": s.received, "dropped": s.dropped, "invalid": s.invalid}
+            s.inp.key: {
+                "received": s.received,
+                "dropped": s.dropped,
+                "invalid": s.invalid,
+                "skipped": s.skipped,
+            }
             for s in self._slots
         }
         out["errors"] = self.errors

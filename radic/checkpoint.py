@@ -556,6 +556,7 @@ class CheckpointFile:
         self.last_error = ""
         self._mem: MemoryState | None = None
         self._mem_text = ""
+        self._synced: MemoryState | None = None  # the memory last written with an fsync
         self._dir_made = False
 
     def load(self) -> Checkpoint | None:
@@ -592,18 +593,25 @@ class CheckpointFile:
     def save(self, ck: Checkpoint) -> bool:
         """Write ``ck`` atomically (making the directory if need be); False (logged by the
         caller, counted here) when the file cannot be written. The memory part is
-        re-encoded only when ``ck.memory`` is another object than last time."""
+        re-encoded only when ``ck.memory`` is another object than last time.
+
+        A write that changes the goal memory is fsynced (it survives a power cut); one
+        that only moves the pose on is atomic but left to the page cache, which a killed
+        process's restart reads back all the same: the pose goes out twice a sim second,
+        and two fsyncs each were about a third of RADIC's own CPU."""
         if ck.memory is not self._mem:
             self._mem_text = memory_json(ck.memory)
             self._mem = ck.memory
+        durable = ck.memory is not self._synced
         try:
             if not self._dir_made:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
                 self._dir_made = True
-            write_atomic(self.path, dumps(ck, self._mem_text))
+            write_atomic(self.path, dumps(ck, self._mem_text), fsync=durable)
         except OSError as exc:
             self.write_errors += 1
             self.last_error = f"cannot write {self.path}: {exc}"
             return False
+        self._synced = ck.memory
         self.writes += 1
         return True

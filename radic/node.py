@@ -547,6 +547,18 @@ class RadicNode:
             )
         return []
 
+    def wants_sonar(self) -> bool:
+        """Whether a sonar cycle is worth decoding now: not while the laser is fresh at the
+        newest sim time seen (:meth:`on_sonar` then skips it anyway, by its own stamp). A
+        cycle refused here counts in ``sonar_skipped`` too."""
+        laser = self._laser_t
+        if laser is None or not (
+            -NAV_MAX_CLOCK_STEP <= self.last_t - laser <= self.nav.config.guard_max_age
+        ):
+            return True
+        self.sonar_skipped += 1
+        return False
+
     def on_sonar(self, msg: Sonar) -> Out:
         """A sonar cycle: obstacle points for the range guard (S-change). The laser's beams
         cover the ring's field of view at finer resolution, so while the laser is fresh
@@ -1008,7 +1020,8 @@ def node_spec(node: RadicNode) -> NodeSpec:
             Input(keys.encoders(r), Encoders, node.on_encoders, DropOldest(64)),
             Input(keys.plan(r), Plan, node.on_plan, Fifo(), on_invalid=node.on_bad_plan),
             Input(keys.scan(r), Scan, node.on_scan, Latest()),
-            Input(keys.sonar(r), Sonar, node.on_sonar, Latest()),
+            # the sonar is undecoded while the laser is fresh (the runner counts it skipped)
+            Input(keys.sonar(r), Sonar, node.on_sonar, Latest(), wanted=node.wants_sonar),
             *(
                 [Input(node.k_localizer, Pose, node.on_localizer, Latest())]
                 if node.localizer

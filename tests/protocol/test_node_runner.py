@@ -145,6 +145,38 @@ async def test_malformed_payloads_are_counted_and_answered_never_handler_failure
     assert node.seen == [0.5]
 
 
+async def test_an_input_not_wanted_is_skipped_undecoded_and_counted():
+    node = Doubler()
+    want = [False]
+    spec = NodeSpec(
+        name="gated",
+        robot=R,
+        inputs=[Input(keys.reactive_cmd_vel(R), CmdVel, node.on_cmd, wanted=lambda: want[0])],
+        outputs=[Output(keys.cmd_vel(R), CmdVel)],
+    )
+    async with Running(spec) as r:
+        r.probe.publish(keys.reactive_cmd_vel(R), CmdVel(t=0.1, v=0.1, w=0.0))
+        r.probe.publish_raw(keys.reactive_cmd_vel(R), b"\xc1")  # not even decoded
+        want[0] = True
+        r.probe.publish(keys.reactive_cmd_vel(R), CmdVel(t=0.2, v=0.1, w=0.0))
+        r.probe.publish_raw(keys.reactive_cmd_vel(R), b"\xc1")
+    stats = r.runner.stats()[keys.reactive_cmd_vel(R)]
+    assert (stats["skipped"], stats["invalid"], stats["received"]) == (2, 1, 1)
+    assert node.seen == [0.2]
+
+
+def test_a_loop_input_takes_no_wanted():
+    async def handler(msg, bus) -> Out:
+        return []
+
+    with pytest.raises(ValueError, match="wanted"):
+        NodeSpec(
+            name="x",
+            robot=R,
+            inputs=[Input(keys.goal(R), Goal, handler, on_loop=True, wanted=lambda: True)],
+        )
+
+
 async def test_an_undeclared_output_is_a_handler_failure():
     def rogue(msg: CmdVel) -> Out:
         return [(keys.plan(R), msg)]

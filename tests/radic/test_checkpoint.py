@@ -8,6 +8,7 @@ import logging
 import math
 import os
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -165,6 +166,35 @@ def test_round_trip_of_a_navigator_mid_plan_continues_identically():
 
 
 # --- the file --------------------------------------------------------------------
+
+
+def test_only_a_change_of_the_goal_memory_is_fsynced(tmp_path, monkeypatch):
+    """The pose moves on without an fsync; a new goal memory (and a retry after a failed
+    write of one) is synced; every write is whole when read back."""
+    path = tmp_path / "radic-r1.ckpt"
+    synced: list[int] = []
+    real = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: (synced.append(fd), real(fd)))
+    store = CheckpointFile(path, robot=R, fingerprint=FP)
+    ck = sample()
+    assert store.save(ck)
+    first = len(synced)
+    assert first >= 1  # the first memory: synced
+    moved = replace(ck, t=ck.t + 0.5)
+    assert store.save(moved) and len(synced) == first  # same memory: no fsync
+    loaded = store.load()
+    assert loaded is not None and loaded.t == pytest.approx(ck.t + 0.5)
+    changed = replace(ck, memory=replace(ck.memory, reached=2))
+
+    def full(*args):
+        raise OSError(28, "No space left on device")
+
+    with monkeypatch.context() as m:
+        m.setattr(os, "replace", full)
+        assert not store.save(changed)
+    assert store.save(changed) and len(synced) > first  # the retry is synced
+    again = len(synced)
+    assert store.save(replace(changed, t=changed.t + 0.5)) and len(synced) == again
 
 
 def test_atomic_write_leaves_the_old_file_on_failure(tmp_path, monkeypatch):

@@ -24,7 +24,7 @@ from protocol.messages import (
     Scan,
     Sonar,
 )
-from radic.node import RadicNode, build_parser, configure, main
+from radic.node import RadicNode, build_parser, configure, main, node_spec
 
 R = "r1"
 
@@ -297,11 +297,40 @@ async def test_a_fresh_laser_replaces_the_sonar_and_a_stale_one_falls_back_to_it
         assert h.node.nav._ranges["sonar"][0] == 0.1  # laser fresh: sonar not processed
         assert h.node.sonar_skipped == 1
         late = 0.2 + age + 0.1
+        # RADIC's clock moves with the encoders (as in any run): by it the laser is stale
+        await h.send(keys.encoders(R), Encoders(t=late, left=0, right=0))
         await h.send(keys.sonar(R), replace(sonar, t=late))  # laser stale: sonar again
         assert h.node.nav._ranges["sonar"][0] == pytest.approx(late)
         await h.send(keys.scan(R), replace(scan, t=late + 0.05))
+        await h.send(keys.encoders(R), Encoders(t=late + 0.1, left=0, right=0))
         await h.send(keys.sonar(R), replace(sonar, t=late + 0.1))
         assert h.node.nav._ranges["sonar"][0] == pytest.approx(late)  # laser back
+        assert h.node.sonar_skipped == 2
+
+
+def test_the_sonar_is_not_decoded_while_the_laser_is_fresh():
+    """The sonar input's wanted(): refused (so left undecoded) while the laser is fresh
+    at RADIC's newest sim time, wanted once that time passes the laser by more than the
+    guard's age limit; before any laser, always wanted."""
+    node = RadicNode(**configure(build_parser().parse_args(["--start", "0,0,0"])))
+    sonar_in = next(i for i in node_spec(node).inputs if i.key == keys.sonar(R))
+    assert sonar_in.wanted is not None and sonar_in.wanted()
+    scan = Scan(
+        t=1.0,
+        angle_min=-0.5,
+        angle_increment=0.5,
+        range_min=0.02,
+        range_max=8.0,
+        ranges=(4.0, 4.0, 4.0),
+    )
+    node.on_encoders(Encoders(t=1.0, left=0, right=0))
+    node.on_scan(scan)
+    assert not sonar_in.wanted()
+    assert node.sonar_skipped == 1
+    age = node.nav.config.guard_max_age
+    node.on_encoders(Encoders(t=1.0 + age + 0.05, left=0, right=0))
+    assert sonar_in.wanted()
+    assert node.sonar_skipped == 1
 
 
 def _watchdog_run(reactive):
