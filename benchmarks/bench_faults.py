@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
-import signal
 import statistics
 import sys
 import tempfile
@@ -35,71 +33,7 @@ sys.path.insert(0, str(ROOT))
 
 from experiments import faults  # noqa: E402
 
-KINDS = ("kill", "flood", "signal", "launcher")
-_RESUMED = re.compile(r"resumed from checkpoint .*? taken at t=([0-9.]+) s")
-
-
-def one_round(i: int, kinds: set[str], tmp: Path) -> list[dict[str, Any]]:
-    """Every fault of round ``i``; each a result row."""
-    rows: list[dict[str, Any]] = []
-    if "kill" in kinds:
-        d = tmp / f"kill{i}"
-        d.mkdir()
-        out = faults.kill_each_in_turn(d, seed=i)
-        resumed = [float(m) for m in _RESUMED.findall(out["log"])]
-        rows.append(
-            {
-                **_row(out),
-                "orphans": 0,
-                "detail": "; ".join(
-                    f"{k['component']}@{k['sim_time_s']:.0f}s back in {k['restart_s']:.2f}s"
-                    for k in out["kills"]
-                )
-                + "".join(
-                    f"; RADIC driving {k['resume_s']:.2f} s after kill -9"
-                    for k in out["kills"]
-                    if "resume_s" in k
-                )
-                + (f" (checkpoint of t={resumed[0]:.1f} s)" if resumed else "")
-                + ("" if out["reached_once_in_order"] else f"; ORDER {out['reached_indices']}"),
-            }
-        )
-    if "flood" in kinds:
-        d = tmp / f"flood{i}"
-        d.mkdir()
-        out = faults.flood(d, seed=i)
-        rows.append(
-            {
-                **_row(out),
-                "orphans": 0,
-                "detail": f"{out['flood']['rate']:.0f}/s, "
-                f"{out['flood'].get('hostile', 0)} hostile, log {out['log_bytes'] / 1e3:.0f} kB",
-            }
-        )
-    if "signal" in kinds:
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            d = tmp / f"sig{signum}-{i}"
-            d.mkdir()
-            out = faults.stop_by_signal(d, signum)
-            rows.append({**_row(out), "detail": f"exit {out['exit']} in {out['exit_s']:.2f} s"})
-    if "launcher" in kinds:
-        d = tmp / f"launcher{i}"
-        d.mkdir()
-        out = faults.kill_launcher(d)
-        rows.append({**_row(out), "detail": f"{out['processes']} gone in {out['gone_s']:.2f} s"})
-    return rows
-
-
-def _row(out: dict[str, Any]) -> dict[str, Any]:
-    return {
-        "fault": out["fault"],
-        "injected": out["injected"],
-        "survived": out["survived"],
-        "points_lost": out.get("points_lost", 0),
-        "truth_missed": out.get("truth_missed", 0),
-        "truth_missed_2eps": out.get("truth_missed_2eps", 0),
-        "orphans": out.get("orphans", 0),
-    }
+KINDS = faults.KINDS
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -118,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="bench-faults-") as tmp:
         for i in range(args.rounds):
-            for row in one_round(i, kinds, Path(tmp)):
+            for row in faults.suite_round(i, kinds, Path(tmp)):
                 rows.append(row)
                 print(
                     f"round {i}: {row['fault']:<24} injected {row['injected']:>6} "

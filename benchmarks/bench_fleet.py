@@ -24,41 +24,13 @@ Usage: python benchmarks/bench_fleet.py [--sizes 1,5,10] [--seed 0] [--rtf 1]
 from __future__ import annotations
 
 import argparse
-import json
-import statistics
-import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from experiments.fleet import generate  # noqa: E402
-from experiments.worlds import to_toml  # noqa: E402
-
-
-def run(n: int, seed: int, rtf: float, sets: list[str], port: int) -> dict:
-    """One hybrid run of the ``n``-robot floor of ``seed``; its ``--json`` summary."""
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / f"fleet-{seed}-{n}.toml"
-        path.write_text(to_toml(generate(seed, n)))
-        cmd = [sys.executable, "run_all.py", "--mode", "hybrid", "--scenario", str(path)]
-        cmd += ["--rtf", f"{rtf:g}", "--json", "--port", str(port), "--wait-timeout", "180"]
-        for item in sets:
-            cmd += ["--set", item]
-        proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=3600)
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
-    if not lines:
-        tail = proc.stderr[-3000:]
-        raise SystemExit(f"no summary for {n} robots (exit {proc.returncode}):\n{tail}")
-    return json.loads(lines[-1])
-
-
-def mean_of(cpu: dict[str, float], name: str) -> float:
-    """Mean CPU [%] of the components called ``name`` (``name`` or ``name@<robot>``)."""
-    vals = [v for k, v in cpu.items() if k == name or k.startswith(f"{name}@")]
-    return statistics.fmean(vals) if vals else 0.0
+from experiments.suites import fleet_row, fleet_run  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -67,7 +39,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sizes", default="1,5,10", help="fleet sizes, comma-separated")
     p.add_argument("--seed", type=int, default=0, help="the floor's seed")
     p.add_argument("--rtf", type=float, default=1.0, help="real-time factor asked for")
-    p.add_argument("--port", type=int, default=7471, help="router port of the runs")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE")
     args = p.parse_args(argv)
     try:
@@ -80,19 +51,17 @@ def main(argv: list[str] | None = None) -> int:
         flush=True,
     )
     for n in sizes:
-        s = run(n, args.seed, args.rtf, args.sets, args.port)
-        robots = s.get("robots", {})
-        ok = sum(1 for r in robots.values() if r.get("ok"))
-        cpu = s["cpu_percent"]
-        total = sum(cpu.values())
-        rtf = s.get("rtf_achieved", float("nan"))
+        s = fleet_run(n, args.seed, args.rtf, args.sets)
+        row = fleet_row(n, s)
+        rtf = row["rtf"] if row["rtf"] is not None else float("nan")
         print(
-            f"{n:>6} {ok:>3}/{len(robots):<3} {s['contacts']:>8} {s['sim_time_s']:>7.1f} "
-            f"{rtf:>6.2f} {total:>8.1f} {total * rtf / 100:>6.2f} {cpu.get('sim', 0):>6.1f} "
-            f"{mean_of(cpu, 'radic'):>6.2f} {mean_of(cpu, 'reactive'):>8.2f} "
-            f"{mean_of(cpu, 'planner'):>7.2f}",
+            f"{n:>6} {row['ok']:>3}/{row['of']:<3} {row['contacts']:>8} "
+            f"{row['sim_time_s']:>7.1f} {rtf:>6.2f} {row['cpu_sum']:>8.1f} "
+            f"{row['cpu_sum'] * rtf / 100:>6.2f} {row['sim'] or 0:>6.1f} "
+            f"{row['radic']:>6.2f} {row['reactive']:>8.2f} {row['planner']:>7.2f}",
             flush=True,
         )
+        robots = s.get("robots", {})
         bad = {rid: r.get("failed") for rid, r in robots.items() if not r.get("ok")}
         if bad:
             print(f"       not ok: {bad}", flush=True)

@@ -1,13 +1,22 @@
 """Reproduce the paper's Tables 2-4 and Figures 4-6 with real processes.
 
-    python -m experiments table2|table3|table4|all [--seeds 3] [--out results]
+    python -m experiments table2|table3|table4|all [--seeds 3] [--out results] [--publish]
     python -m experiments clutter [--worlds 20] [--out DIR]   (see experiments/clutter.py)
     python -m experiments plot run.mcap|run.json [--out X.png]   (see experiments/plot.py)
+    python -m experiments readme [--check]   (the README's tables from docs/results.json)
 
 Every run is a ``run_all.py`` invocation (simulator, layers, RADIC or the CARMEN-style
 baseline as separate processes). Each invocation writes a folder ``<out>/<timestamp>/`` with
 ``tableN.md`` (ours beside the paper's), ``runs.json`` (every run's record: summary,
 trajectory, events, CPU series), ``fig4.png``, ``fig5.png``, ``fig6.png`` and ``report.md``.
+
+``all`` also runs the suites beside the tables (``--skip`` leaves some out): the clutter
+suite (``--worlds`` seeded worlds, hybrid RADIC and the baseline), the fault suite (one
+round of ``experiments.faults.suite_round``), the fleet (1, 5 and 10 robots) and the CPU
+comparison (RADIC beside the floor mediator). It writes ``results.json`` (the headline
+figures as data, with the previous published ones) and ``results.md`` (every table and
+figure), and with ``--publish`` copies them and the figures into ``docs/`` and rewrites the
+README's generated tables (:mod:`experiments.results`).
 
 CPU figures are CPU seconds per simulated second (x 100), so they do not depend on the
 real-time factor as long as no process is starved of the CPU: ``--rtf`` only sets how long
@@ -20,15 +29,31 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from experiments import report
+from experiments import results as res
 from experiments.conditions import TABLES, Condition
 from experiments.runner import Progress as Bar
 from experiments.runner import RunSpec, run_one
+
+SUITES = ("clutter", "faults", "fleet", "cpu")
+"""The suites ``all`` runs after the tables."""
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+README = DOCS.parent / "README.md"
+FIGURES = ("fig4.png", "fig5.png", "fig6.png", "clutter_worst.png")
+
+FAULT_RTF = 3.0
+"""Real-time factor of the fault suite's hybrid office runs (the fault tests' own)."""
+FLEET_RTF = 2.0
+"""Real-time factor of the fleet runs (10 robots' processes stay within the two cores)."""
+CPU_RTF = 2.0
+CPU_ROUNDS = 3
+"""The CPU comparison: radic-only square at rtf 2, 3 runs each of RADIC and the floor."""
 
 DEFAULT_RTF = {"radic": 8.0, "baseline": 4.0}
 """Real-time factor per system: the baseline's localizer and planner need more CPU per sim
@@ -72,7 +97,29 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         metavar="TEXT",
         help="run only conditions whose label contains TEXT (repeatable)",
     )
+    p.add_argument(
+        "--skip",
+        default="",
+        metavar="LIST",
+        help=f"with all: comma-separated suites not to run, of {', '.join(SUITES)}",
+    )
+    p.add_argument("--worlds", type=int, default=20, help="with all: clutter worlds (default: 20)")
+    p.add_argument(
+        "--publish",
+        action="store_true",
+        help="with all: copy results.md, results.json and the figures into docs/ and "
+        "rewrite the README's generated tables",
+    )
     args = p.parse_args(argv)
+    args.skip = {x.strip() for x in args.skip.split(",") if x.strip()}
+    if not args.skip <= set(SUITES):
+        p.error(
+            f"--skip: unknown suite(s) {sorted(args.skip - set(SUITES))}; of {', '.join(SUITES)}"
+        )
+    if args.worlds < 1:
+        p.error(f"--worlds must be >= 1, got {args.worlds}")
+    if args.publish and args.what != "all":
+        p.error("--publish goes with all")
     if args.seeds < 1:
         p.error(f"--seeds must be >= 1, got {args.seeds}")
     if args.first_seed < 0:
@@ -143,9 +190,257 @@ def write_outputs(folder: Path, records: list[dict[str, Any]], tables: set[str])
     return written
 
 
+def run_suites(args: argparse.Namespace, folder: Path) -> dict[str, Any]:
+    """The suites ``all`` runs besides the tables (those not in ``--skip``); their rows,
+    records and Markdown, each one's wall time [s] under ``wall_s``, and under ``errors``
+    the suites that failed (each is reported and the others still run: what was measured
+    is kept)."""
+    out: dict[str, Any] = {"wall_s": {}, "markdown": [], "errors": {}}
+    for name in SUITES:
+        if name in args.skip:
+            continue
+        t0 = time.monotonic()
+        try:
+            SUITE_RUNNERS[name](args, folder, out)
+        except Exception as exc:  # one broken suite must not lose the others' figures
+            print(f"experiments: suite {name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+            out["errors"][name] = f"{type(exc).__name__}: {exc}"[:2000]
+        out["wall_s"][name] = round(time.monotonic() - t0)
+    return out
+
+
+def _clutter_suite(args: argparse.Namespace, folder: Path, out: dict[str, Any]) -> None:
+    from experiments import clutter
+
+    rtfs = DEFAULT_RTF if args.rtf is None else dict.fromkeys(DEFAULT_RTF, args.rtf)
+    sub = folder / "clutter"
+    generated = clutter.generate_worlds(sub, clutter.load_seeds()[: args.worlds])
+    records = clutter.run_suite(sub, generated, list(clutter.DEFAULT_MODES), rtfs)
+    out["clutter_records"] = records
+    clutter.write_outputs(sub, records, {w.seed: w.scenario for w, _ in generated})
+    if (sub / "clutter_worst.png").exists():
+        (folder / "clutter_worst.png").write_bytes((sub / "clutter_worst.png").read_bytes())
+    body = clutter.markdown(records).split("\n", 1)[1]  # its own title goes
+    out["markdown"] += [
+        "## Unknown clutter: hybrid RADIC against the CARMEN-style baseline\n",
+        body.replace("\n## ", "\n### "),
+        "![The five worst clutter worlds](clutter_worst.png)\n",
+    ]
+
+
+def _fault_suite(args: argparse.Namespace, folder: Path, out: dict[str, Any]) -> None:
+    from experiments import faults
+
+    (folder / "faults").mkdir(exist_ok=True)
+    rows = faults.suite_round(args.first_seed, set(faults.KINDS), folder / "faults", rtf=FAULT_RTF)
+    out["fault_rows"] = rows
+    lines = [
+        "| fault | injected | survived | points lost | orphans | detail |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {r['fault']} | {r['injected']} | {r['survived']} | {r['points_lost']} "
+        f"| {r['orphans']} | {r['detail']} |"
+        for r in rows
+    ]
+    out["markdown"] += [
+        f"## Fault suite (experiments/faults.py, one round, rtf {FAULT_RTF:g})\n",
+        "\n".join(lines),
+        "",
+    ]
+
+
+def _fleet_suite(args: argparse.Namespace, folder: Path, out: dict[str, Any]) -> None:
+    from experiments import suites
+
+    out["fleet_rows"] = suites.fleet_suite(rtf=FLEET_RTF)
+
+
+def _cpu_suite(args: argparse.Namespace, folder: Path, out: dict[str, Any]) -> None:
+    from experiments import suites
+
+    out["cpu"] = cpu = suites.cpu_suite(rounds=CPU_ROUNDS, rtf=CPU_RTF)
+    procs = sorted({p for runs in (cpu["radic"], cpu["floor"]) for c in runs for p in c})
+    lines = [
+        "| in RADIC's slot | run | " + " | ".join(procs) + " |",
+        "|---|---|" + "---|" * len(procs),
+    ]
+    for name in ("radic", "floor"):
+        for i, c in enumerate(cpu[name]):
+            lines.append(
+                f"| {'RADIC' if name == 'radic' else 'floor mediator'} | {i + 1} | "
+                + " | ".join(f"{c.get(p, math.nan):.2f}" for p in procs)
+                + " |"
+            )
+    out["markdown"] += [
+        f"## CPU: RADIC beside the floor mediator (radic-only square, rtf {CPU_RTF:g})\n",
+        "Every process's CPU (% of one core) in each run; the floor mediator "
+        "(benchmarks/floor_mediator.py) reads RADIC's keys with plain zenoh-python and "
+        "forwards each reactive command undecoded.\n",
+        "\n".join(lines),
+        "",
+    ]
+
+
+SUITE_RUNNERS = {
+    "clutter": _clutter_suite,
+    "faults": _fault_suite,
+    "fleet": _fleet_suite,
+    "cpu": _cpu_suite,
+}
+
+
+def finish_all(
+    args: argparse.Namespace,
+    folder: Path,
+    records: list[dict[str, Any]],
+    started: float,
+    errors: dict[str, str],
+) -> list[Path]:
+    """After the tables of ``all``: the suites, then ``results.json`` and ``results.md``
+    (and, with ``--publish``, docs/ and the README); the files written. Suites that
+    failed go into ``errors``."""
+    tables_wall = round(time.monotonic() - started)
+    suites = run_suites(args, folder)
+    errors.update(suites["errors"])
+    previous = load_results(DOCS / "results.json")
+    meta = {
+        "date": time.strftime("%Y-%m-%d"),
+        "commit": _commit(),
+        "seeds": args.seeds,
+        "wall_s": {"tables": tables_wall, **suites["wall_s"]},
+    }
+    if suites["errors"]:
+        meta["errors"] = suites["errors"]
+    meta["wall_s"]["all"] = round(time.monotonic() - started)
+    results = res.build(
+        records=records,
+        clutter_records=suites.get("clutter_records"),
+        fault_rows=suites.get("fault_rows"),
+        fleet_rows=suites.get("fleet_rows"),
+        cpu=suites.get("cpu"),
+        meta=meta,
+        previous=previous,
+    )
+    (folder / "results.json").write_text(json.dumps(results, indent=1) + "\n")
+    report_md = (folder / "report.md").read_text(encoding="utf-8")
+    details = report_md.split("\n", 1)[1]  # report.md's title goes
+    page = [
+        "# Results\n",
+        "Generated by `python -m experiments all --publish`; every figure below comes from "
+        "that run (`results.json` holds the headline figures as data). The tables first sit "
+        "beside the paper's figures and this project's previous ones (\"before\").\n",
+        f"The run took {meta['wall_s']['all'] / 60:.1f} min on this 2-core machine ("
+        + ", ".join(f"{k} {v / 60:.1f} min" for k, v in meta["wall_s"].items() if k != "all")
+        + ").\n",
+        "## Headline\n",
+        res.headline_markdown(results),
+        "## Tables 2-4 in full\n",
+        details.replace("\n## ", "\n### "),
+        "![Fig. 4](fig4.png)\n",
+        "![Fig. 5](fig5.png)\n",
+        "![Fig. 6](fig6.png)\n",
+        *suites["markdown"],
+        *[f"Suite {k} failed: {v}\n" for k, v in suites["errors"].items()],
+    ]
+    (folder / "results.md").write_text("\n".join(page))
+    written = [folder / "results.json", folder / "results.md"]
+    if args.publish and errors:
+        print(
+            f"experiments: not published ({', '.join(errors)} failed); the results are in {folder}",
+            file=sys.stderr,
+        )
+    elif args.publish:
+        written += publish(folder, results)
+    return written
+
+
+def _commit() -> str:
+    try:
+        done = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=DOCS.parent,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return done.stdout.strip() or "unknown"
+
+
+def load_results(path: Path) -> dict[str, Any] | None:
+    """The results in ``path`` (None when there is no file); ResultsError naming it."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        raise res.ResultsError(f"{path}: cannot read it: {exc}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise res.ResultsError(f"{path}: not JSON ({exc.msg} at line {exc.lineno})") from None
+    return res.check(data, str(path))
+
+
+def publish(folder: Path, results: dict[str, Any]) -> list[Path]:
+    """Copy the run's results page, data and figures into docs/ and rewrite the README's
+    generated tables; the files written."""
+    written = []
+    for name in ("results.md", "results.json", *FIGURES):
+        src = folder / name
+        if src.exists():
+            (DOCS / name).write_bytes(src.read_bytes())
+            written.append(DOCS / name)
+    README.write_text(res.splice(README.read_text(encoding="utf-8"), results, str(README)))
+    written.append(README)
+    return written
+
+
+def readme_main(argv: list[str]) -> int:
+    """``python -m experiments readme``: rewrite (or ``--check``) the README's tables."""
+    p = argparse.ArgumentParser(
+        prog="python -m experiments readme",
+        description="Render the README's generated results tables from docs/results.json.",
+    )
+    p.add_argument("--results", type=Path, default=DOCS / "results.json", help="results file")
+    p.add_argument("--readme", type=Path, default=README, help="the README to rewrite")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="change nothing; exit 1 if the README's tables differ from the results",
+    )
+    args = p.parse_args(argv)
+    try:
+        results = load_results(args.results)
+        if results is None:
+            raise res.ResultsError(f"{args.results}: no such file")
+        text = args.readme.read_text(encoding="utf-8")
+        new = res.splice(text, results, str(args.readme))
+    except (res.ResultsError, OSError) as exc:
+        print(f"experiments readme: error: {exc}", file=sys.stderr)
+        return 2
+    if args.check:
+        if new != text:
+            print(
+                f"experiments readme: {args.readme} differs from what {args.results} renders; "
+                "run python -m experiments readme",
+                file=sys.stderr,
+            )
+            return 1
+        return 0
+    if new != text:
+        args.readme.write_text(new, encoding="utf-8")
+        print(f"rewrote the results tables of {args.readme}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the selected tables; returns 0 if every run produced a summary."""
     argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["readme"]:
+        return readme_main(argv[1:])
     if argv[:1] == ["clutter"]:
         from experiments import clutter
 
@@ -176,6 +471,7 @@ def main(argv: list[str] | None = None) -> int:
         for c in conds
         for seed in range(args.first_seed, args.first_seed + args.seeds)
     ]
+    started = time.monotonic()
     print(f"experiments: {len(specs)} runs -> {folder}", file=sys.stderr)
     bar = Bar(total=len(specs), stream=sys.stderr)
     records = []
@@ -188,6 +484,9 @@ def main(argv: list[str] | None = None) -> int:
             partial.flush()
             bar.step(f"{spec.condition.label} seed {spec.seed}")
     files = write_outputs(folder, records, {c.table for c in conds})
+    suite_errors: dict[str, str] = {}
+    if args.what == "all":
+        files += finish_all(args, folder, records, started, suite_errors)
     failed = [r for r in records if r.get("exit_code") not in (0,)]
     for f in files:
         print(f)
@@ -197,7 +496,7 @@ def main(argv: list[str] | None = None) -> int:
             f"(see {log_path})",
             file=sys.stderr,
         )
-    return 1 if failed else 0
+    return 1 if failed or suite_errors else 0
 
 
 if __name__ == "__main__":

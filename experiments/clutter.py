@@ -525,6 +525,46 @@ def write_outputs(
 # -- the command ----------------------------------------------------------------------------
 
 
+def generate_worlds(folder: Path, seeds: list[int]) -> list[tuple[worlds.GeneratedWorld, Path]]:
+    """The worlds of ``seeds``, each written as a scenario under ``folder/worlds``."""
+    (folder / "runs").mkdir(parents=True, exist_ok=True)
+    out = []
+    for seed in seeds:
+        world = worlds.generate(seed)
+        out.append((world, worlds.write(world, folder / "worlds" / f"{world.name}.toml")))
+    return out
+
+
+def run_suite(
+    folder: Path,
+    generated: list[tuple[worlds.GeneratedWorld, Path]],
+    modes: list[str],
+    rtfs: dict[str, float],
+    *,
+    rtf: float | None = None,
+    sets: tuple[str, ...] = (),
+) -> list[Record]:
+    """Run every world in every mode (``rtf``, else the system's from ``rtfs``), with a
+    progress bar on stderr; every run's record, also appended to ``folder/runs.jsonl`` as it
+    ends (an interrupted suite keeps what it measured), logs in ``folder/runs.log``."""
+    total = len(generated) * len(modes)
+    print(f"experiments clutter: {total} runs -> {folder}", file=sys.stderr)
+    bar = Progress(total=total, stream=sys.stderr)
+    records: list[Record] = []
+    with open(folder / "runs.log", "w") as log, open(folder / "runs.jsonl", "w") as partial:
+        for world, file in generated:
+            for mode in modes:
+                label = f"{world.name} {mode}"
+                bar.show(label)
+                run_rtf = rtf or rtfs.get(MODES[mode], rtfs["radic"])
+                rec = run_world(world, file, mode, rtf=run_rtf, folder=folder, sets=sets, log=log)
+                records.append(rec)
+                partial.write(json.dumps(rec) + "\n")
+                partial.flush()
+                bar.step(label)
+    return records
+
+
 def parse_args(argv: list[str] | None, default_rtf: dict[str, float]) -> argparse.Namespace:
     """The ``clutter`` subcommand's command line."""
     p = argparse.ArgumentParser(
@@ -588,12 +628,7 @@ def main(argv: list[str] | None = None, *, default_rtf: dict[str, float] | None 
         print(f"experiments clutter: error: {exc}", file=sys.stderr)
         return 2
     folder = args.out or Path("results") / f"clutter-{time.strftime('%Y%m%d-%H%M%S')}"
-    (folder / "runs").mkdir(parents=True, exist_ok=True)
-    generated = []
-    for seed in seeds[: args.worlds]:
-        world = worlds.generate(seed)
-        file = worlds.write(world, folder / "worlds" / f"{world.name}.toml")
-        generated.append((world, file))
+    generated = generate_worlds(folder, seeds[: args.worlds])
     try:  # a bad --set fails here, once, rather than in every run
         load_scenario(generated[0][1], overrides)
     except ScenarioError as exc:
@@ -604,23 +639,7 @@ def main(argv: list[str] | None = None, *, default_rtf: dict[str, float] | None 
         if args.only
         else [*DEFAULT_MODES, *(["hybrid-localized"] if args.localized else [])]
     )
-    total = len(generated) * len(modes)
-    print(f"experiments clutter: {total} runs -> {folder}", file=sys.stderr)
-    bar = Progress(total=total, stream=sys.stderr)
-    records: list[Record] = []
-    with open(folder / "runs.log", "w") as log, open(folder / "runs.jsonl", "w") as partial:
-        for world, file in generated:
-            for mode in modes:
-                label = f"{world.name} {mode}"
-                bar.show(label)
-                rtf = args.rtf or rtfs.get(MODES[mode], rtfs["radic"])
-                rec = run_world(
-                    world, file, mode, rtf=rtf, folder=folder, sets=tuple(args.set), log=log
-                )
-                records.append(rec)
-                partial.write(json.dumps(rec) + "\n")
-                partial.flush()
-                bar.step(label)
+    records = run_suite(folder, generated, modes, rtfs, rtf=args.rtf, sets=tuple(args.set))
     files = write_outputs(folder, records, {w.seed: w.scenario for w, _ in generated})
     print(markdown(records))
     for f in files:

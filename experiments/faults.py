@@ -470,3 +470,78 @@ def spoof(
         "summary": summary,
         "log": run.text(),
     }
+
+
+KINDS = ("kill", "flood", "signal", "launcher")
+"""The fault kinds of :func:`suite_round`."""
+_RESUMED = re.compile(r"resumed from checkpoint .*? taken at t=([0-9.]+) s")
+
+
+def suite_round(i: int, kinds: set[str], tmp: Path, *, rtf: float = 2.0) -> list[dict[str, Any]]:
+    """Every fault of round ``i`` (a subset of :data:`KINDS`), each run in a folder of its
+    own under ``tmp``, the hybrid runs at real-time factor ``rtf``; each a result row:
+    ``fault``, ``injected``, ``survived``, ``points_lost``, ``truth_missed`` (at epsilon and
+    2 epsilon), ``orphans``, ``detail``."""
+    rows: list[dict[str, Any]] = []
+    if "kill" in kinds:
+        d = tmp / f"kill{i}"
+        d.mkdir()
+        out = kill_each_in_turn(d, seed=i, rtf=rtf)
+        resumed = [float(m) for m in _RESUMED.findall(out["log"])]
+        rows.append(
+            {
+                **_suite_row(out),
+                "orphans": 0,
+                "detail": "; ".join(
+                    f"{k['component']}@{k['sim_time_s']:.0f}s back in {k['restart_s']:.2f}s"
+                    for k in out["kills"]
+                )
+                + "".join(
+                    f"; RADIC driving {k['resume_s']:.2f} s after kill -9"
+                    for k in out["kills"]
+                    if "resume_s" in k
+                )
+                + (f" (checkpoint of t={resumed[0]:.1f} s)" if resumed else "")
+                + ("" if out["reached_once_in_order"] else f"; ORDER {out['reached_indices']}"),
+            }
+        )
+    if "flood" in kinds:
+        d = tmp / f"flood{i}"
+        d.mkdir()
+        out = flood(d, seed=i, rtf=rtf)
+        rows.append(
+            {
+                **_suite_row(out),
+                "orphans": 0,
+                "detail": f"{out['flood']['rate']:.0f}/s, "
+                f"{out['flood'].get('hostile', 0)} hostile, log {out['log_bytes'] / 1e3:.0f} kB",
+            }
+        )
+    if "signal" in kinds:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            d = tmp / f"sig{signum}-{i}"
+            d.mkdir()
+            out = stop_by_signal(d, signum, rtf=rtf)
+            rows.append(
+                {**_suite_row(out), "detail": f"exit {out['exit']} in {out['exit_s']:.2f} s"}
+            )
+    if "launcher" in kinds:
+        d = tmp / f"launcher{i}"
+        d.mkdir()
+        out = kill_launcher(d)
+        rows.append(
+            {**_suite_row(out), "detail": f"{out['processes']} gone in {out['gone_s']:.2f} s"}
+        )
+    return rows
+
+
+def _suite_row(out: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "fault": out["fault"],
+        "injected": out["injected"],
+        "survived": out["survived"],
+        "points_lost": out.get("points_lost", 0),
+        "truth_missed": out.get("truth_missed", 0),
+        "truth_missed_2eps": out.get("truth_missed_2eps", 0),
+        "orphans": out.get("orphans", 0),
+    }
