@@ -201,6 +201,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         action="store_true",
         help="print a one-line JSON summary as the last line of stdout",
     )
+    p.add_argument(
+        "--no-picture",
+        action="store_true",
+        help="draw no picture of the run (by default: FILE.png beside --record FILE, or "
+        "run.png in the run folder without --json)",
+    )
     return p.parse_args(argv)
 
 
@@ -305,6 +311,7 @@ def resolve(args: argparse.Namespace) -> tuple[Options, Any]:
         checkpoint_dir=args.checkpoint_dir,
         secure=args.secure,
         script=args.script.resolve() if args.script is not None else None,
+        no_picture=args.no_picture,
     )
     return opts, scenario
 

@@ -49,15 +49,17 @@ FIGURES = ("fig4.png", "fig5.png", "fig6.png", "clutter_worst.png")
 
 FAULT_RTF = 3.0
 """Real-time factor of the fault suite's hybrid office runs (the fault tests' own)."""
-FLEET_RTF = 2.0
-"""Real-time factor of the fleet runs (10 robots' processes stay within the two cores)."""
+FLEET_RTF = {1: 4.0, 5: 3.0, 10: 2.0}
+"""Fleet size -> real-time factor: a robot's processes take about 6 % of a core per sim
+second, so each size stays near one core of the two (10 robots: 63 % x 2)."""
 CPU_RTF = 2.0
 CPU_ROUNDS = 3
 """The CPU comparison: radic-only square at rtf 2, 3 runs each of RADIC and the floor."""
 
-DEFAULT_RTF = {"radic": 8.0, "baseline": 4.0}
-"""Real-time factor per system: the baseline's localizer and planner need more CPU per sim
-second, so it runs slower to keep its process unstarved on two cores."""
+DEFAULT_RTF = {"radic": 12.0, "baseline": 4.0}
+"""Real-time factor per system. A RADIC run's processes take 0.5-0.65 of a core at rtf 8
+(sim, reactive, RADIC, planner); the baseline's localizer and planner take 0.7-0.93 at
+rtf 4, so it runs slower to keep its single process unstarved on two cores."""
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -253,7 +255,7 @@ def _fault_suite(args: argparse.Namespace, folder: Path, out: dict[str, Any]) ->
 def _fleet_suite(args: argparse.Namespace, folder: Path, out: dict[str, Any]) -> None:
     from experiments import suites
 
-    out["fleet_rows"] = suites.fleet_suite(rtf=FLEET_RTF)
+    out["fleet_rows"] = suites.fleet_suite(FLEET_RTF)
 
 
 def _cpu_suite(args: argparse.Namespace, folder: Path, out: dict[str, Any]) -> None:

@@ -383,8 +383,8 @@ def _fleet(results: Results) -> list[str]:
     prev = _prev(results, "fleet") or []
     lines = [
         "| Fleet (hybrid, seeded 20 m x 14 m floor) | robots ok now | before "
-        "| sim time (s) now | before | contacts | rtf achieved | CPU of all processes (%) now "
-        "| before |",
+        "| sim time (s) now | before | contacts | rtf asked / achieved "
+        "| CPU of all processes (%) now | before |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -392,7 +392,8 @@ def _fleet(results: Results) -> list[str]:
         lines.append(
             f"| {r['robots']} robot{'s' if r['robots'] != 1 else ''} | {r['ok']}/{r['of']} "
             f"| {_frac(old.get('ok'), old.get('of'))} | {_n(r.get('sim_time_s'), 1)} "
-            f"| {_n(old.get('sim_time_s'), 1)} | {_n(r.get('contacts'))} | {_n(r.get('rtf'))} "
+            f"| {_n(old.get('sim_time_s'), 1)} | {_n(r.get('contacts'))} "
+            f"| {_n(r.get('rtf_asked'), 0)} / {_n(r.get('rtf'))} "
             f"| {_n(r.get('cpu_sum'), 1)} | {_n(old.get('cpu_sum'), 1)} |"
         )
     return lines

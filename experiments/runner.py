@@ -48,6 +48,7 @@ def command(spec: RunSpec) -> list[str]:
         "--rtf",
         f"{spec.rtf:g}",
         "--json",
+        "--no-picture",  # the tables' figures are drawn from the records
         "--record",
         str(spec.record),
         "--port",

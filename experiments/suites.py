@@ -82,11 +82,10 @@ def fleet_row(n: int, summary: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def fleet_suite(
-    sizes: tuple[int, ...] = (1, 5, 10), *, seed: int = 0, rtf: float = 2.0
-) -> list[dict[str, Any]]:
-    """The fleet table: one hybrid run per size on the floor of ``seed``."""
-    return [fleet_row(n, fleet_run(n, seed, rtf)) for n in sizes]
+def fleet_suite(rtfs: dict[int, float], *, seed: int = 0) -> list[dict[str, Any]]:
+    """The fleet table: one hybrid run per size (the keys of ``rtfs``, each run at its
+    real-time factor) on the floor of ``seed``; each row also gives the rtf asked for."""
+    return [{**fleet_row(n, fleet_run(n, seed, rtf)), "rtf_asked": rtf} for n, rtf in rtfs.items()]
 
 
 def cpu_suite(*, rounds: int = 3, rtf: float = 2.0) -> dict[str, Any]:

@@ -81,6 +81,8 @@ class Options:
     ``run.png`` for a run without ``--json`` (the demo), else no picture."""
     script: Path | None = None
     """``--script FILE``: what the ``{script}`` placeholder stands for (a sequencer's steps)."""
+    no_picture: bool = False
+    """``--no-picture``: draw no picture at all (batches that draw their own figures)."""
 
 
 def robot_task(scenario: Any, robot: str | None) -> Any:
@@ -648,6 +650,8 @@ class Launcher:
 
     def _picture_path(self) -> Path | None:
         """Where this run's picture goes (see :attr:`Options.picture`), or None."""
+        if self.opts.no_picture:
+            return None
         if self.opts.picture is not None:
             if self.opts.picture == self.opts.record:  # --record run.png: keep the record
                 return self.opts.picture.with_name(self.opts.picture.name + ".png")

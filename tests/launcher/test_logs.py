@@ -68,3 +68,21 @@ def test_a_run_leaves_logs_with_sim_time_and_a_picture(tmp_path: Path) -> None:
     assert png.stat().st_size > 10_000
     extras = json.loads(record.read_text())["picture"]
     assert extras["world"]["bounds"] and "contacts" in extras
+
+
+def test_no_picture_draws_none_and_keeps_the_record(tmp_path: Path) -> None:
+    record = tmp_path / "square.json"
+    proc = subprocess.run(
+        [sys.executable, "run_all.py", "--mode", "radic-only", "--scenario", "square"]
+        + ["--rtf", "8", "--time-limit", "2", "--json", "--port", str(free_port())]
+        + ["--record", str(record), "--no-picture"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=180,
+        env={**os.environ, "RADIC_RUNS_DIR": str(tmp_path / "runs")},
+    )
+    assert proc.returncode in (0, 1), proc.stderr[-3000:]
+    assert "picture:" not in proc.stderr
+    assert not record.with_suffix(".png").exists()
+    assert json.loads(record.read_text())["summary"]["mode"] == "radic-only"
