@@ -310,6 +310,7 @@ def finish_all(
         "date": time.strftime("%Y-%m-%d"),
         "commit": _commit(),
         "seeds": args.seeds,
+        "rtf": DEFAULT_RTF if args.rtf is None else dict.fromkeys(DEFAULT_RTF, args.rtf),
         "wall_s": {"tables": tables_wall, **suites["wall_s"]},
     }
     if suites["errors"]:
@@ -336,7 +337,7 @@ def finish_all(
         + ", ".join(f"{k} {v / 60:.1f} min" for k, v in meta["wall_s"].items() if k != "all")
         + ").\n",
         "## Headline\n",
-        res.headline_markdown(results),
+        res.readme_block(results) + "\n",
         "## Tables 2-4 in full\n",
         details.replace("\n## ", "\n### "),
         "![Fig. 4](fig4.png)\n",
@@ -401,40 +402,49 @@ def publish(folder: Path, results: dict[str, Any]) -> list[Path]:
 
 
 def readme_main(argv: list[str]) -> int:
-    """``python -m experiments readme``: rewrite (or ``--check``) the README's tables."""
+    """``python -m experiments readme``: rewrite (or ``--check``) the generated tables of the
+    README and of docs/results.md."""
     p = argparse.ArgumentParser(
         prog="python -m experiments readme",
-        description="Render the README's generated results tables from docs/results.json.",
+        description="Render the generated results tables of the README and of "
+        "docs/results.md from docs/results.json.",
     )
     p.add_argument("--results", type=Path, default=DOCS / "results.json", help="results file")
     p.add_argument("--readme", type=Path, default=README, help="the README to rewrite")
     p.add_argument(
+        "--page",
+        type=Path,
+        default=DOCS / "results.md",
+        help="the results page to rewrite too, if it exists (default: docs/results.md)",
+    )
+    p.add_argument(
         "--check",
         action="store_true",
-        help="change nothing; exit 1 if the README's tables differ from the results",
+        help="change nothing; exit 1 if a file's tables differ from the results",
     )
     args = p.parse_args(argv)
+    targets = [args.readme, *([args.page] if args.page.exists() else [])]
     try:
         results = load_results(args.results)
         if results is None:
             raise res.ResultsError(f"{args.results}: no such file")
-        text = args.readme.read_text(encoding="utf-8")
-        new = res.splice(text, results, str(args.readme))
+        texts = {t: t.read_text(encoding="utf-8") for t in targets}
+        new = {t: res.splice(text, results, str(t)) for t, text in texts.items()}
     except (res.ResultsError, OSError) as exc:
         print(f"experiments readme: error: {exc}", file=sys.stderr)
         return 2
+    stale = [t for t in targets if new[t] != texts[t]]
     if args.check:
-        if new != text:
+        for t in stale:
             print(
-                f"experiments readme: {args.readme} differs from what {args.results} renders; "
+                f"experiments readme: {t} differs from what {args.results} renders; "
                 "run python -m experiments readme",
                 file=sys.stderr,
             )
-            return 1
-        return 0
-    if new != text:
-        args.readme.write_text(new, encoding="utf-8")
-        print(f"rewrote the results tables of {args.readme}")
+        return 1 if stale else 0
+    for t in stale:
+        t.write_text(new[t], encoding="utf-8")
+        print(f"rewrote the results tables of {t}")
     return 0
 
 

@@ -403,14 +403,28 @@ def _cpu(results: Results) -> list[str]:
     c = results.get("cpu") or {}
     p = _prev(results, "cpu") or {}
     lines = [
-        "| CPU, % of one core (square) | now | before | paper |",
+        "| CPU, % of one core | now | before | paper |",
         "|---|---|---|---|",
     ]
     paper_cpu = {
         "radic": paper.TABLE3[("square", "radic")][2],
         "baseline": paper.TABLE3[("square", "baseline")][2],
     }
-    for system, label in (("hybrid", "hybrid RADIC run"), ("baseline", "CARMEN-style run")):
+    rtf = (results.get("meta") or {}).get("rtf") or {}
+    prev_rtf = ((results.get("previous") or {}).get("meta") or {}).get("rtf") or {}
+
+    def at(system: str) -> str:
+        now, before = rtf.get(system), prev_rtf.get(system)
+        if now is None:
+            return ""
+        return f" (rtf {_n(now, 0)}" + (f"; before, rtf {_n(before, 0)})" if before else ")")
+
+    runs = (
+        ("hybrid", "radic", "Table 3's hybrid RADIC"),
+        ("baseline", "baseline", "Table 3's CARMEN-style"),
+    )
+    for system, key, name in runs:
+        label = f"{name} square{at(key)}"
         procs = c.get(system) or {}
         old = p.get(system) or {}
         for proc in procs:
@@ -427,9 +441,10 @@ def _cpu(results: Results) -> list[str]:
         f"| {_x(p.get('baseline_to_radic'))} | "
         f"{paper_cpu['baseline'] / paper_cpu['radic']:.1f}x |"
     )
-    rtf = f", rtf {_n(c.get('rtf'), 0)}, {_n(c.get('rounds'))} runs each" if c.get("rtf") else ""
+    alone = f", rtf {_n(c.get('rtf'), 0)}, {_n(c.get('rounds'))} runs each" if c.get("rtf") else ""
     lines.append(
-        f"| RADIC alone (radic-only{rtf}) | {_n(c.get('radic'))} | {_n(p.get('radic'))} | – |"
+        f"| RADIC alone (radic-only square{alone}) | {_n(c.get('radic'))} "
+        f"| {_n(p.get('radic'))} | – |"
     )
     lines.append(
         f"| floor mediator in RADIC's slot (plain zenoh, same runs) | {_n(c.get('floor'))} "

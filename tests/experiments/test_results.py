@@ -18,10 +18,12 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_the_readme_tables_are_what_the_committed_results_render():
     results = load_results(ROOT / "docs" / "results.json")
     assert results is not None, "docs/results.json is missing"
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    assert res.splice(readme, results) == readme, (
-        "README.md's results tables differ from docs/results.json: run python -m experiments readme"
-    )
+    for name in ("README.md", "docs/results.md"):
+        text = (ROOT / name).read_text(encoding="utf-8")
+        assert res.splice(text, results, name) == text, (
+            f"{name}'s results tables differ from docs/results.json: run "
+            "python -m experiments readme"
+        )
 
 
 def _run(table, scenario, speed, system, seed, *, fp=False, **summary):
@@ -163,9 +165,11 @@ def test_a_bad_results_file_is_refused_naming_the_file_and_the_field(tmp_path):
 
 
 def test_readme_check_fails_on_a_hand_edited_table_and_the_command_repairs_it(tmp_path, capsys):
-    readme = tmp_path / "README.md"
+    readme, page = tmp_path / "README.md", tmp_path / "results.md"
     shutil.copy(ROOT / "README.md", readme)
-    args = ["--readme", str(readme), "--results", str(ROOT / "docs" / "results.json")]
+    shutil.copy(ROOT / "docs" / "results.md", page)
+    args = ["--readme", str(readme), "--page", str(page)]
+    args += ["--results", str(ROOT / "docs" / "results.json")]
     assert readme_main([*args, "--check"]) == 0
     text = readme.read_text()
     line = next(ln for ln in text.splitlines() if ln.startswith("| square | 0.20 | RADIC"))
@@ -174,7 +178,10 @@ def test_readme_check_fails_on_a_hand_edited_table_and_the_command_repairs_it(tm
     assert "differs" in capsys.readouterr().err
     assert readme_main(args) == 0
     assert readme.read_text() == text
-    assert readme_main(["--readme", str(readme), "--results", str(tmp_path / "x.json")]) == 2
+    page.write_text(page.read_text().replace("| RADIC / floor |", "| RADIC / floor | 0 |"))
+    assert readme_main([*args, "--check"]) == 1  # the results page is checked too
+    assert readme_main(args) == 0 and readme_main([*args, "--check"]) == 0
+    assert readme_main([*args[:4], "--results", str(tmp_path / "x.json")]) == 2
 
 
 def test_all_refuses_bad_suite_options(capsys):

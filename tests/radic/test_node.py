@@ -278,16 +278,21 @@ async def test_compass_only_while_someone_listens():
         assert keys.compass(R) not in sent
 
 
-async def test_a_fresh_laser_replaces_the_sonar_and_a_stale_one_falls_back_to_it():
-    sonar = Sonar(t=0.1, angles=(0.0,), ranges=(0.3,), fov=0.26, range_min=0.02, range_max=5.0)
-    scan = Scan(
-        t=0.2,
+def _clear_scan(t: float) -> Scan:
+    """Three laser beams at t [s], nothing within 4 m."""
+    return Scan(
+        t=t,
         angle_min=-0.5,
         angle_increment=0.5,
         range_min=0.02,
         range_max=8.0,
         ranges=(4.0, 4.0, 4.0),
     )
+
+
+async def test_a_fresh_laser_replaces_the_sonar_and_a_stale_one_falls_back_to_it():
+    sonar = Sonar(t=0.1, angles=(0.0,), ranges=(0.3,), fov=0.26, range_min=0.02, range_max=5.0)
+    scan = _clear_scan(0.2)
     async with Harness(["--start", "0,0,0"]) as h:
         age = h.node.nav.config.guard_max_age
         await h.send(keys.sonar(R), sonar)
@@ -315,16 +320,8 @@ def test_the_sonar_is_not_decoded_while_the_laser_is_fresh():
     node = RadicNode(**configure(build_parser().parse_args(["--start", "0,0,0"])))
     sonar_in = next(i for i in node_spec(node).inputs if i.key == keys.sonar(R))
     assert sonar_in.wanted is not None and sonar_in.wanted()
-    scan = Scan(
-        t=1.0,
-        angle_min=-0.5,
-        angle_increment=0.5,
-        range_min=0.02,
-        range_max=8.0,
-        ranges=(4.0, 4.0, 4.0),
-    )
     node.on_encoders(Encoders(t=1.0, left=0, right=0))
-    node.on_scan(scan)
+    node.on_scan(_clear_scan(1.0))
     assert not sonar_in.wanted()
     assert node.sonar_skipped == 1
     age = node.nav.config.guard_max_age
