@@ -211,10 +211,15 @@ def run_suites(args: argparse.Namespace, folder: Path) -> dict[str, Any]:
     return out
 
 
+def rtfs_of(args: argparse.Namespace) -> dict[str, float]:
+    """The real-time factor of each system's runs: ``--rtf`` for all, else the defaults."""
+    return DEFAULT_RTF if args.rtf is None else dict.fromkeys(DEFAULT_RTF, args.rtf)
+
+
 def _clutter_suite(args: argparse.Namespace, folder: Path, out: dict[str, Any]) -> None:
     from experiments import clutter
 
-    rtfs = DEFAULT_RTF if args.rtf is None else dict.fromkeys(DEFAULT_RTF, args.rtf)
+    rtfs = rtfs_of(args)
     sub = folder / "clutter"
     generated = clutter.generate_worlds(sub, clutter.load_seeds()[: args.worlds])
     records = clutter.run_suite(sub, generated, list(clutter.DEFAULT_MODES), rtfs)
@@ -310,7 +315,7 @@ def finish_all(
         "date": time.strftime("%Y-%m-%d"),
         "commit": _commit(),
         "seeds": args.seeds,
-        "rtf": DEFAULT_RTF if args.rtf is None else dict.fromkeys(DEFAULT_RTF, args.rtf),
+        "rtf": rtfs_of(args),
         "wall_s": {"tables": tables_wall, **suites["wall_s"]},
     }
     if suites["errors"]:
