@@ -47,7 +47,10 @@ SUBPROTOCOL = "foxglove.sdk.v1"
 """What foxglove-sdk 0.30's server accepts (see the module docstring)."""
 SPEC_SUBPROTOCOL = "foxglove.websocket.v1"
 COUNT = 100
-RTF = 8.0
+RTF = 3.0
+"""Slow enough that the run (SIM_LIMIT_S / RTF = 8 s of wall time) outlasts the probe and the
+compass watcher on a loaded machine: at rtf 8 the run once ended (3 s) before the recorder
+had followed the watcher's subscription."""
 SIM_LIMIT_S = 24.0
 WALL_TIMEOUT = 180.0
 R = keys.DEFAULT_ROBOT
@@ -176,9 +179,10 @@ async def _probe(port: int, timeout: float = 60.0) -> dict[str, Any]:
                 return {"channels": channels, "got": got, "truth": truth, "refused": refused}
 
 
-async def _watch(port: int, run_port: int) -> dict[str, Any]:
+async def _watch(port: int, run_port: int, run: subprocess.Popen[Any]) -> dict[str, Any]:
     """While the probe runs, a session of the test's subscribes to RADIC's compass (as any
-    user's tool may): the recorder must record it then, and only then."""
+    user's tool may): the recorder must record it then, and only then. Fails at once,
+    saying so, if the run (``run``) ends first."""
     bus = ZenohBus.open("compass-watcher", R, connect=[f"tcp/127.0.0.1:{run_port}"])
     heard: list[bytes] = []
     try:
@@ -191,11 +195,14 @@ async def _watch(port: int, run_port: int) -> dict[str, Any]:
         loop = asyncio.get_running_loop()
         deadline = loop.time() + 60.0
         key = keys.compass(R)
+        ended = "the run ended before the recorder had recorded the compass; lower RTF"
         while not bus.matched(key, others=True):
+            assert run.poll() is None, ended
             assert loop.time() < deadline, "the recorder never subscribed to the compass"
             await asyncio.sleep(0.05)
         joined = len(heard)
         while len(heard) < joined + 5:
+            assert run.poll() is None, ended
             assert loop.time() < deadline, "no compass messages after the recorder joined"
             await asyncio.sleep(0.05)
         return {**probe, "compass_heard": len(heard)}
@@ -239,7 +246,7 @@ def recorded_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         )
     try:
         _wait_for_line(log, "[run_all] alive:", proc, WALL_TIMEOUT)
-        probe = asyncio.run(_watch(view, run_port))
+        probe = asyncio.run(_watch(view, run_port, proc))
         stdout, _ = proc.communicate(timeout=WALL_TIMEOUT)
     finally:
         stop_process(proc)
