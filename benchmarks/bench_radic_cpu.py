@@ -29,51 +29,31 @@ router on a free port, so concurrent launches on port 7447 do not interfere.
 from __future__ import annotations
 
 import argparse
-import json
-import socket
 import statistics
-import subprocess
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from experiments.suites import FLOOR_SWAP, SuiteError, launch  # noqa: E402
+
 PASSTHROUGH = "radic={python} benchmarks/passthrough_mediator.py {bus}"
-FLOOR = "radic={python} benchmarks/floor_mediator.py {bus}"
+FLOOR = FLOOR_SWAP
 RUNNER = "radic={python} benchmarks/runner_mediator.py {bus}"
 VARIANTS = ("radic", "pass-through", "floor", "runner")
 TARGET_CPU = 1.0
 TARGET_RATIO = 1.6
 
 
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on right now."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def run(rtf: float, sets: list[str], extra: list[str]) -> dict:
-    """One launch; returns its JSON summary."""
-    cmd = [
-        sys.executable,
-        "run_all.py",
-        "--mode",
-        "radic-only",
-        "--scenario",
-        "square",
-        "--rtf",
-        str(rtf),
-        "--port",
-        str(free_port()),
-        "--json",
-        *[a for s in sets for a in ("--set", s)],
-        *extra,
-    ]
-    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
-    lines = [ln for ln in done.stdout.splitlines() if ln.startswith("{")]
-    if not lines:
-        raise SystemExit(f"run failed (exit {done.returncode}): {done.stderr[-2000:]}")
-    return json.loads(lines[-1])
+    """One radic-only square launch (:func:`experiments.suites.launch`); its JSON summary."""
+    argv = ["--mode", "radic-only", "--scenario", "square", "--rtf", str(rtf)]
+    argv += [a for s in sets for a in ("--set", s)]
+    try:
+        return launch([*argv, *extra], timeout=600)
+    except SuiteError as exc:
+        raise SystemExit(f"run failed: {exc}") from None
 
 
 def main() -> None:

@@ -493,6 +493,14 @@ def _beam_directions(
     return cos_a, sin_a
 
 
+def laser_fresh(t: float, laser_t: float | None, max_age: float) -> bool:
+    """Whether a laser scan stamped ``laser_t`` [s] (None: none yet) still covers the sonar
+    at sim time ``t`` [s]: at most ``max_age`` [s] old, and not from a clock that went back
+    by more than :data:`NAV_MAX_CLOCK_STEP`. While it does, a sonar cycle adds nothing: the
+    laser's beams cover the ring's field of view at finer resolution."""
+    return laser_t is not None and -NAV_MAX_CLOCK_STEP <= t - laser_t <= max_age
+
+
 def sonar_points(
     angles: Sequence[float] | np.ndarray,
     ranges: Sequence[float] | np.ndarray,

@@ -136,10 +136,10 @@ from radic.dead_reckoning import OdomPose, WheelGeometry
 from radic.landmarks import KnownLandmark, LandmarkConfig, LandmarkRadic
 from radic.mapping import MappingConfig, ObstacleMap
 from radic.navigation import (
-    NAV_MAX_CLOCK_STEP,
     NavConfig,
     NavEvent,
     NavigationRadic,
+    laser_fresh,
     scan_points,
     sonar_points,
 )
@@ -551,10 +551,7 @@ class RadicNode:
         """Whether a sonar cycle is worth decoding now: not while the laser is fresh at the
         newest sim time seen (:meth:`on_sonar` then skips it anyway, by its own stamp). A
         cycle refused here counts in ``sonar_skipped`` too."""
-        laser = self._laser_t
-        if laser is None or not (
-            -NAV_MAX_CLOCK_STEP <= self.last_t - laser <= self.nav.config.guard_max_age
-        ):
+        if not laser_fresh(self.last_t, self._laser_t, self.nav.config.guard_max_age):
             return True
         self.sonar_skipped += 1
         return False
@@ -563,10 +560,7 @@ class RadicNode:
         """A sonar cycle: obstacle points for the range guard (S-change). The laser's beams
         cover the ring's field of view at finer resolution, so while the laser is fresh
         the sonar is not processed; when the laser goes stale the guard falls back to it."""
-        if (
-            self._laser_t is not None
-            and -NAV_MAX_CLOCK_STEP <= msg.t - self._laser_t <= self.nav.config.guard_max_age
-        ):
+        if laser_fresh(msg.t, self._laser_t, self.nav.config.guard_max_age):
             self.sonar_skipped += 1
             return []
         pts = sonar_points(msg.angles, msg.ranges, msg.fov, msg.range_max)

@@ -46,7 +46,7 @@ from protocol.messages import (
 )
 from protocol.node import Input, NodeSpec, Out, Output, Queryable, add_bus_args, serve
 from radic import node as radic_node
-from radic.navigation import NAV_MAX_CLOCK_STEP, NavEvent, scan_points, sonar_points
+from radic.navigation import NavEvent, laser_fresh, scan_points, sonar_points
 from radic.sequencer.core import SeqConfig, SequencerRadic
 from radic.sequencer.field import DEFAULT_FALLOFF, FieldFileError, scenario_field
 from radic.sequencer.search import SeekConfig
@@ -185,12 +185,14 @@ class SequencerNode:
         self.radic.on_ranges(msg.t, "laser", pts, fov)
         return []
 
+    def wants_sonar(self) -> bool:
+        """Whether a sonar cycle is worth decoding now: not while the laser is fresh at the
+        newest sim time seen (as :meth:`radic.node.RadicNode.wants_sonar`)."""
+        return not laser_fresh(self.last_t, self._laser_t, self.radic.nav.config.guard_max_age)
+
     def on_sonar(self, msg: Sonar) -> Out:
         """A sonar cycle: obstacle points for the guard, unless the laser is fresh."""
-        if (
-            self._laser_t is not None
-            and -NAV_MAX_CLOCK_STEP <= msg.t - self._laser_t <= self.radic.nav.config.guard_max_age
-        ):
+        if laser_fresh(msg.t, self._laser_t, self.radic.nav.config.guard_max_age):
             return []
         pts = sonar_points(msg.angles, msg.ranges, msg.fov, msg.range_max)
         self.radic.on_ranges(msg.t, "sonar", pts)
@@ -398,7 +400,7 @@ def node_spec(node: SequencerNode) -> NodeSpec:
                 keys.sequencer_steps(r), Steps, node.on_steps, Fifo(), on_invalid=node.on_bad_steps
             ),
             Input(keys.scan(r), Scan, node.on_scan, Latest()),
-            Input(keys.sonar(r), Sonar, node.on_sonar, Latest()),
+            Input(keys.sonar(r), Sonar, node.on_sonar, Latest(), wanted=node.wants_sonar),
         ],
         outputs=[
             Output(node.k_cmd, CmdVel),

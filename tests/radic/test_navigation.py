@@ -591,3 +591,13 @@ def test_avoid_past_leaves_the_reactive_command_alone_without_a_plan():
         events += nav.on_reactive(t=0.1 * k, v=0.2, w=0.3)[2]
     assert [e.kind for e in events][-1] == "done"
     assert nav.on_reactive(t=4.6, v=0.2, w=0.3)[:2] == (0.2, 0.3)
+
+
+def test_laser_fresh_covers_the_sonar_within_its_age_and_a_bounded_clock_step():
+    from radic.navigation import NAV_MAX_CLOCK_STEP, laser_fresh
+
+    assert not laser_fresh(1.0, None, 0.35)
+    assert laser_fresh(1.0, 1.0, 0.35) and laser_fresh(1.34, 1.0, 0.35)
+    assert not laser_fresh(1.36, 1.0, 0.35)  # stale
+    assert laser_fresh(1.0, 1.0 + NAV_MAX_CLOCK_STEP, 0.35)  # a scan stamped ahead, within a step
+    assert not laser_fresh(1.0, 1.1 + NAV_MAX_CLOCK_STEP, 0.35)

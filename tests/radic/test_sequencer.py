@@ -28,7 +28,13 @@ from radic.sequencer.core import (
 )
 from radic.sequencer.core import StepBatch as Batch
 from radic.sequencer.field import FieldFileError, field_strength, load_field, scenario_field
-from radic.sequencer.node import SequencerNode, build_parser, configure, spec_from_args
+from radic.sequencer.node import (
+    SequencerNode,
+    build_parser,
+    configure,
+    node_spec,
+    spec_from_args,
+)
 from radic.sequencer.search import FieldSearch, SeekConfig, sweep_waypoints
 from radic.virtual_sensors import FieldPoint, FieldRadic
 from sim.scenario import load_scenario
@@ -466,3 +472,22 @@ def test_seek_finds_the_planet_s_strongest_transmission_in_closed_loop() -> None
     # s = 0.9 holds within 0.2 m of field-3 (strength 1, falloff 0.5 /m) by dead reckoning
     assert math.dist(truth, field3) < 0.3, truth
     assert scenario_field(sc).strength_at(*truth) > 0.85
+
+
+def test_the_sequencer_radic_leaves_the_sonar_undecoded_while_the_laser_is_fresh():
+    node = planet_node()
+    sonar_in = next(i for i in node_spec(node).inputs if i.key == keys.sonar(node.robot))
+    assert sonar_in.wanted is not None and sonar_in.wanted()  # no laser yet
+    scan = Scan(
+        t=1.0,
+        angle_min=-0.5,
+        angle_increment=0.5,
+        range_min=0.02,
+        range_max=8.0,
+        ranges=(4.0, 4.0, 4.0),
+    )
+    node.on_encoders(Encoders(t=1.0, left=0, right=0))
+    node.on_scan(scan)
+    assert not sonar_in.wanted()
+    node.on_encoders(Encoders(t=1.0 + node.radic.nav.config.guard_max_age + 0.05, left=0, right=0))
+    assert sonar_in.wanted()
