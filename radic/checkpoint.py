@@ -19,7 +19,13 @@ A checkpoint holds
 checks every field and raises :class:`CheckpointError` naming it. :class:`CheckpointFile`
 stores one checkpoint as JSON, written atomically (a temporary file in the same
 directory, fsync, ``os.replace``, then fsync of the directory), so a reader sees the old
-checkpoint or the new one, never a torn one, even after kill -9 or a power cut. Goal
+checkpoint or the new one, never a torn one, even after kill -9 or a power cut. A save that
+only moves the pose on (twice a sim second) does not rewrite that file: it overwrites one
+of two fixed slots of a small side file, ``<file>.pose``, in place (one ``pwrite``, no
+rename, no fsync), each slot checksummed and tied to the main file it extends by that
+file's ``write_id``; :meth:`CheckpointFile.load` takes the newest intact slot of the
+current main file, so a write torn by a power cut falls back to the other slot, and a slot
+of an older main file is never used. Goal
 records are positional arrays (``goal_fields`` names the columns) to keep a long plan's
 checkpoint small. Repulsors (§4.3.2 avoid-past) are not kept: they decay within tens
 of seconds anyway.
@@ -37,8 +43,12 @@ import hashlib
 import json
 import logging
 import math
+import os
+import secrets
+import struct
+import zlib
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -54,10 +64,13 @@ __all__ = [
     "GoalRecord",
     "MemoryState",
     "OdomRecord",
+    "POSE_SLOT",
     "PendingPlan",
     "PlanRecord",
     "fingerprint",
     "from_dict",
+    "pose_slot",
+    "read_pose_slot",
     "to_dict",
 ]
 
@@ -67,6 +80,10 @@ FORMAT = "radic-checkpoint"
 VERSION = 1
 MAX_BYTES = 256 * 1024 * 1024
 """Largest checkpoint file read [bytes] (a 100,000-point plan is a few MB)."""
+POSE_SLOT = 512
+"""Size of one slot of the pose side file [bytes]; the file holds two."""
+_SLOT_HEAD = struct.Struct("<4sII")  # magic, payload length [bytes], crc32 of the payload
+_SLOT_MAGIC = b"RPS1"
 
 GOAL_KINDS = ("plan", "incoming", "outgoing", "outgoing2")
 GOAL_FIELDS = (
@@ -254,17 +271,7 @@ def to_dict(ck: Checkpoint) -> dict[str, Any]:
         "t": ck.t,
         "clock": ck.clock,
         "v_ref": ck.v_ref,
-        "odom": None
-        if o is None
-        else {
-            "t": o.t,
-            "x": o.x,
-            "y": o.y,
-            "theta": o.theta,
-            "left": o.left,
-            "right": o.right,
-            "distance": o.distance,
-        },
+        "odom": _odom_dict(o),
         "memory": memory_to_dict(ck.memory),
     }
 
@@ -481,18 +488,7 @@ def from_dict(data: Any, *, robot: str | None = None, fingerprint: str | None = 
             "fingerprint",
             f"taken with another scenario or configuration ({fp}, now {fingerprint})",
         )
-    odom = None
-    if r.get("odom") is not None:
-        o = _Reader(r.get("odom"), "odom")
-        odom = OdomRecord(
-            t=o.number("t"),
-            x=o.number("x"),
-            y=o.number("y"),
-            theta=o.number("theta"),
-            left=o.integer("left"),
-            right=o.integer("right"),
-            distance=o.number("distance", 0.0),
-        )
+    odom = _read_odom(r.get("odom"), "odom")
     return Checkpoint(
         robot=who,
         fingerprint=fp,
@@ -509,15 +505,92 @@ def _reject_constant(name: str) -> Any:
     raise CheckpointError("checkpoint", f"{name} is not a number JSON allows")
 
 
-def loads(data: bytes, *, robot: str | None = None, fingerprint: str | None = None) -> Checkpoint:
-    """Parse a checkpoint file's bytes (see :func:`from_dict`)."""
+def _json(data: bytes) -> Any:
     try:
-        obj = json.loads(data, parse_constant=_reject_constant)
+        return json.loads(data, parse_constant=_reject_constant)
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise CheckpointError("checkpoint", f"not valid JSON ({exc})") from None
     except RecursionError:
         raise CheckpointError("checkpoint", "nested too deeply") from None
-    return from_dict(obj, robot=robot, fingerprint=fingerprint)
+
+
+def loads(data: bytes, *, robot: str | None = None, fingerprint: str | None = None) -> Checkpoint:
+    """Parse a checkpoint file's bytes (see :func:`from_dict`)."""
+    return from_dict(_json(data), robot=robot, fingerprint=fingerprint)
+
+
+def _odom_dict(o: OdomRecord | None) -> dict[str, Any] | None:
+    if o is None:
+        return None
+    return {
+        "t": o.t,
+        "x": o.x,
+        "y": o.y,
+        "theta": o.theta,
+        "left": o.left,
+        "right": o.right,
+        "distance": o.distance,
+    }
+
+
+def _read_odom(data: Any, where: str) -> OdomRecord | None:
+    if data is None:
+        return None
+    o = _Reader(data, where)
+    return OdomRecord(
+        t=o.number("t"),
+        x=o.number("x"),
+        y=o.number("y"),
+        theta=o.number("theta"),
+        left=o.integer("left"),
+        right=o.integer("right"),
+        distance=o.number("distance", 0.0),
+    )
+
+
+def pose_slot(ck: Checkpoint, base: str, seq: int) -> bytes:
+    """One slot of the pose side file: ``ck``'s pose, clock and v_ref, extending the main
+    file whose ``write_id`` is ``base``, as write number ``seq``; ValueError when it does
+    not fit in :data:`POSE_SLOT` bytes."""
+    body = json.dumps(
+        {
+            "base": base,
+            "seq": seq,
+            "t": ck.t,
+            "clock": ck.clock,
+            "v_ref": ck.v_ref,
+            "odom": _odom_dict(ck.odom),
+        },
+        allow_nan=False,
+        separators=(",", ":"),
+    ).encode()
+    if _SLOT_HEAD.size + len(body) > POSE_SLOT:
+        raise ValueError(f"pose slot of {len(body)} bytes does not fit in {POSE_SLOT}")
+    head = _SLOT_HEAD.pack(_SLOT_MAGIC, len(body), zlib.crc32(body))
+    return (head + body).ljust(POSE_SLOT, b"\0")
+
+
+def read_pose_slot(raw: bytes, where: str) -> tuple[str, int, dict[str, Any]] | None:
+    """A slot's ``(base, seq, fields)``, None when it is empty or torn (bad checksum);
+    :class:`CheckpointError` names the field of an intact slot that is malformed."""
+    if len(raw) < _SLOT_HEAD.size:
+        return None
+    magic, n, crc = _SLOT_HEAD.unpack_from(raw)
+    body = raw[_SLOT_HEAD.size : _SLOT_HEAD.size + n]
+    if magic != _SLOT_MAGIC or len(body) != n or zlib.crc32(body) != crc:
+        return None
+    try:
+        obj = json.loads(body, parse_constant=_reject_constant)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CheckpointError(where, f"not valid JSON ({exc})") from None
+    r = _Reader(obj, where)
+    fields = {
+        "t": r.number("t"),
+        "clock": r.opt_number("clock"),
+        "v_ref": r.number("v_ref", 0.0),
+        "odom": _read_odom(r.get("odom"), f"{where}.odom"),
+    }
+    return r.string("base"), r.integer("seq", 0), fields
 
 
 def dumps(ck: Checkpoint, memory_text: str | None = None) -> bytes:
@@ -541,13 +614,17 @@ def memory_json(m: MemoryState) -> str:
 class CheckpointFile:
     """One robot's checkpoint file: :meth:`load` at start, :meth:`save` as things change.
 
-    Counters: ``writes``, ``write_errors``, ``load_errors``; ``last_error`` says why
-    the last load or write failed."""
+    Two files: ``path``, the whole checkpoint, replaced atomically (and fsynced) whenever
+    the goal memory changes, and ``path.pose`` (:attr:`pose_path`), two fixed slots
+    overwritten in turn in place by the saves that only move the pose on (see the module
+    docstring). Counters: ``writes`` (of either), ``write_errors``, ``load_errors``;
+    ``last_error`` says why the last load or write failed."""
 
     def __init__(self, path: str | Path, *, robot: str, fingerprint: str) -> None:
         """``path`` of the file; the ``robot`` id and configuration ``fingerprint`` a
         checkpoint must carry to be used."""
         self.path = Path(path)
+        self.pose_path = self.path.with_name(self.path.name + ".pose")
         self.robot = robot
         self.fingerprint = fingerprint
         self.writes = 0
@@ -556,13 +633,18 @@ class CheckpointFile:
         self.last_error = ""
         self._mem: MemoryState | None = None
         self._mem_text = ""
-        self._synced: MemoryState | None = None  # the memory last written with an fsync
+        self._synced: MemoryState | None = None  # the memory of the main file written last
+        self._write_id = ""  # that main file's write_id, which pose slots extend
+        self._seq = 0  # pose slots written on top of it
+        self._pose_fd: int | None = None
         self._dir_made = False
 
     def load(self) -> Checkpoint | None:
-        """The checkpoint in the file, or None when there is none or it cannot be used
-        (malformed, another robot, scenario or configuration: logged as an error naming
-        the file and the field, and counted in ``load_errors``). Temporary files a
+        """The checkpoint in the file, with the pose of the newest intact slot of the pose
+        file that extends it, or None when there is none or it cannot be used (malformed,
+        another robot, scenario or configuration: logged as an error naming the file and
+        the field, and counted in ``load_errors``; a malformed pose slot alone is logged
+        and counted the same way, and the main file's own pose is used). Temporary files a
         predecessor killed mid-write left behind are removed."""
         for tmp in self.path.parent.glob(f".{self.path.name}.*.tmp"):
             with contextlib.suppress(OSError):
@@ -578,10 +660,46 @@ class CheckpointFile:
             self.refuse(str(exc))
             return None
         try:
-            return loads(data, robot=self.robot, fingerprint=self.fingerprint)
+            obj = _json(data)
+            ck = from_dict(obj, robot=self.robot, fingerprint=self.fingerprint)
         except CheckpointError as exc:
             self.refuse(str(exc))
             return None
+        base = obj.get("write_id")
+        return self._newer_pose(ck, base) if isinstance(base, str) else ck
+
+    def _newer_pose(self, ck: Checkpoint, base: str) -> Checkpoint:
+        try:
+            with open(self.pose_path, "rb") as fh:
+                raw = fh.read(2 * POSE_SLOT)
+        except FileNotFoundError:
+            return ck
+        except OSError as exc:
+            self._refuse_slot(f"cannot read {self.pose_path}: {exc}")
+            return ck
+        best: tuple[int, dict[str, Any]] | None = None
+        for i in range(2):
+            where = f"pose slot {i}"
+            try:
+                slot = read_pose_slot(raw[i * POSE_SLOT : (i + 1) * POSE_SLOT], where)
+            except CheckpointError as exc:
+                self._refuse_slot(str(exc))
+                continue
+            if slot is None or slot[0] != base:
+                continue  # empty, torn, or of an older main file
+            if best is None or slot[1] > best[0]:
+                best = (slot[1], slot[2])
+        if best is None or best[1]["t"] < ck.t:
+            return ck
+        f = best[1]
+        return replace(ck, t=f["t"], clock=f["clock"], v_ref=f["v_ref"], odom=f["odom"])
+
+    def _refuse_slot(self, why: str) -> None:
+        self.load_errors += 1
+        self.last_error = why
+        log.error(
+            "checkpoint pose file %s: %s; using the pose of %s", self.pose_path, why, self.path
+        )
 
     def refuse(self, why: str) -> None:
         """Ignore the file's checkpoint: log ``why`` (naming the field) as an error
@@ -591,27 +709,54 @@ class CheckpointFile:
         log.error("checkpoint %s ignored, starting fresh: %s", self.path, why)
 
     def save(self, ck: Checkpoint) -> bool:
-        """Write ``ck`` atomically (making the directory if need be); False (logged by the
-        caller, counted here) when the file cannot be written. The memory part is
-        re-encoded only when ``ck.memory`` is another object than last time.
+        """Write ``ck`` (making the directory if need be); False (logged by the caller,
+        counted here) when it cannot be written. The memory part is re-encoded only when
+        ``ck.memory`` is another object than last time.
 
-        A write that changes the goal memory is fsynced (it survives a power cut); one
-        that only moves the pose on is atomic but left to the page cache, which a killed
-        process's restart reads back all the same: the pose goes out twice a sim second,
-        and two fsyncs each were about a third of RADIC's own CPU."""
+        A save whose goal memory differs from the main file's replaces the main file
+        atomically and fsyncs it (it survives a power cut). One that only moves the pose on
+        overwrites a slot of the pose file in place, without fsync, which a killed
+        process's restart reads back from the page cache all the same: the pose goes out
+        twice a sim second, and a rename and two fsyncs each were about a third of RADIC's
+        own CPU."""
         if ck.memory is not self._mem:
             self._mem_text = memory_json(ck.memory)
             self._mem = ck.memory
-        durable = ck.memory is not self._synced
         try:
             if not self._dir_made:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
                 self._dir_made = True
-            write_atomic(self.path, dumps(ck, self._mem_text), fsync=durable)
+            if ck.memory is self._synced and self._write_pose(ck):
+                self.writes += 1
+                return True
+            write_id = secrets.token_hex(8)
+            data = dumps(ck, self._mem_text)
+            write_atomic(self.path, b'{"write_id":"' + write_id.encode() + b'",' + data[1:])
         except OSError as exc:
             self.write_errors += 1
             self.last_error = f"cannot write {self.path}: {exc}"
             return False
-        self._synced = ck.memory
+        self._synced, self._write_id, self._seq = ck.memory, write_id, 0
         self.writes += 1
         return True
+
+    def _write_pose(self, ck: Checkpoint) -> bool:
+        """Overwrite the older pose slot with ``ck``'s pose: True, or False when the slot
+        cannot hold it (the caller then writes the main file). OSError raises."""
+        try:
+            slot = pose_slot(ck, self._write_id, self._seq + 1)
+        except ValueError:
+            return False
+        if self._pose_fd is None:
+            self._pose_fd = os.open(self.pose_path, os.O_RDWR | os.O_CREAT, 0o644)
+        if os.pwrite(self._pose_fd, slot, (self._seq + 1) % 2 * POSE_SLOT) != len(slot):
+            raise OSError(f"short write to {self.pose_path}")
+        self._seq += 1
+        return True
+
+    def close(self) -> None:
+        """Close the pose file (the process is ending; its last slot stays)."""
+        if self._pose_fd is not None:
+            with contextlib.suppress(OSError):
+                os.close(self._pose_fd)
+            self._pose_fd = None

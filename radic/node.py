@@ -42,7 +42,8 @@ memory. It is written atomically whenever the goal memory changes (a plan accept
 applied, cancelled or ended; a point reached, skipped, placed or moved), *before* the
 handler's events are published (a ``reached`` that went out is always in the
 checkpoint, so a restart never reaches a point twice), and with the pose at most every
-``--checkpoint-period`` s of sim time, from the encoders handler. On start a valid
+``--checkpoint-period`` s of sim time, from the encoders handler (in place, into one of
+two slots of ``FILE.pose``). On start a valid
 checkpoint is taken up at the first stamped input: the next encoder reading is
 integrated relative to the checkpoint's counts, the goal memory continues at the first
 point not reached or skipped (no new event for earlier ones; a finished plan leaves the
@@ -994,6 +995,8 @@ def node_spec(node: RadicNode) -> NodeSpec:
 
     def stop() -> None:
         ck = node.checkpoint
+        if ck is not None:
+            ck.close()
         log.info(
             "stopping after %d commands, %d stops%s",
             node.commands,

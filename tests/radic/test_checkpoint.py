@@ -8,6 +8,8 @@ import logging
 import math
 import os
 import re
+import struct
+import zlib
 from dataclasses import replace
 from pathlib import Path
 
@@ -15,6 +17,7 @@ import pytest
 
 from protocol.messages import CmdVel, Encoders, Plan, RadicEvent, RadicStatus
 from radic.checkpoint import (
+    POSE_SLOT,
     Checkpoint,
     CheckpointError,
     CheckpointFile,
@@ -195,6 +198,70 @@ def test_only_a_change_of_the_goal_memory_is_fsynced(tmp_path, monkeypatch):
     assert store.save(changed) and len(synced) > first  # the retry is synced
     again = len(synced)
     assert store.save(replace(changed, t=changed.t + 0.5)) and len(synced) == again
+
+
+def _moved(ck: Checkpoint, dt: float) -> Checkpoint:
+    assert ck.odom is not None
+    odom = replace(ck.odom, t=ck.odom.t + dt, x=ck.odom.x + dt, left=ck.odom.left + 1)
+    return replace(ck, t=ck.t + dt, odom=odom, clock=(ck.clock or 0.0) + dt)
+
+
+def test_a_pose_only_save_writes_a_slot_in_place_and_load_takes_the_newest(tmp_path, monkeypatch):
+    """The main file is replaced once; the pose saves go into the two slots of the pose
+    file by pwrite, without a rename, and load returns the newest one with the memory."""
+    path = tmp_path / "radic-r1.ckpt"
+    store = CheckpointFile(path, robot=R, fingerprint=FP)
+    ck = sample()
+    assert store.save(ck)
+    main = path.read_bytes()
+    renames: list[object] = []
+    real = os.replace
+    monkeypatch.setattr(os, "replace", lambda *a: (renames.append(a), real(*a)))
+    cks = [_moved(ck, 0.5 * (i + 1)) for i in range(5)]
+    for c in cks:
+        assert store.save(c)
+    assert renames == [] and path.read_bytes() == main
+    assert store.pose_path.stat().st_size == 2 * POSE_SLOT
+    loaded = CheckpointFile(path, robot=R, fingerprint=FP).load()
+    assert loaded is not None
+    assert (loaded.t, loaded.odom, loaded.clock) == (cks[-1].t, cks[-1].odom, cks[-1].clock)
+    assert loaded.memory == ck.memory
+    store.close()
+
+
+def test_a_torn_pose_slot_falls_back_to_the_other_and_an_old_one_is_not_used(tmp_path, caplog):
+    path = tmp_path / "radic-r1.ckpt"
+    store = CheckpointFile(path, robot=R, fingerprint=FP)
+    ck = sample()
+    a, b = _moved(ck, 0.5), _moved(ck, 1.0)
+    assert store.save(ck) and store.save(a) and store.save(b)
+    # b went into slot 0 (write 2); a power cut tears it: its checksum no longer matches
+    raw = bytearray(store.pose_path.read_bytes())
+    raw[20] ^= 0xFF
+    store.pose_path.write_bytes(bytes(raw))
+    loaded = CheckpointFile(path, robot=R, fingerprint=FP).load()
+    assert loaded is not None and loaded.odom == a.odom and loaded.t == a.t
+    # a restarted writer replaces the main file: slots of the old one no longer count
+    later = CheckpointFile(path, robot=R, fingerprint=FP)
+    assert later.save(replace(ck, t=ck.t + 0.25))
+    loaded = later.load()
+    assert loaded is not None and loaded.t == ck.t + 0.25 and loaded.odom == ck.odom
+    # an intact slot with a malformed field is an error naming it; the main pose is used
+    assert later.save(_moved(ck, 2.0))
+    raw = bytearray(later.pose_path.read_bytes())
+    body = bytes(raw[POSE_SLOT + 12 : 2 * POSE_SLOT]).rstrip(b"\0")
+    bad = body.replace(b'"v_ref":', b'"v_ref":"fast","was":')
+    raw[POSE_SLOT : 2 * POSE_SLOT] = (
+        struct.pack("<4sII", b"RPS1", len(bad), zlib.crc32(bad)) + bad
+    ).ljust(POSE_SLOT, b"\0")
+    later.pose_path.write_bytes(bytes(raw))
+    reader = CheckpointFile(path, robot=R, fingerprint=FP)
+    with caplog.at_level(logging.ERROR, logger="radic.checkpoint"):
+        loaded = reader.load()
+    assert loaded is not None and loaded.t == ck.t + 0.25
+    assert reader.load_errors == 1 and "pose slot 1.v_ref" in caplog.text
+    later.close()
+    store.close()
 
 
 def test_atomic_write_leaves_the_old_file_on_failure(tmp_path, monkeypatch):
