@@ -208,9 +208,15 @@ def _bounds_clearance(poly: Polygon, bounds: tuple[float, float, float, float]) 
 
 
 def planner_config(*, include_unknown: bool) -> PlannerConfig:
-    """The planner process's configuration; ``include_unknown`` plans on the full map."""
+    """The planner process's grid and inflation, with no clearance cost: the shortest
+    route, which places the boxes and is the ideal (the worlds of a seed stay as they were
+    generated before the planner kept clear of obstacles); ``include_unknown`` plans on
+    the full map."""
     return PlannerConfig(
-        resolution=PLANNER_RESOLUTION, inflate=PLANNER_INFLATE, include_unknown=include_unknown
+        resolution=PLANNER_RESOLUTION,
+        inflate=PLANNER_INFLATE,
+        include_unknown=include_unknown,
+        clearance_weight=0.0,
     )
 
 

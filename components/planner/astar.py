@@ -1,13 +1,15 @@
 """8-connected A* on a boolean occupancy grid (pure: numpy + heapq).
 
-Moves go to the 8 neighbouring cells; a straight move costs 1 cell, a diagonal one
-sqrt(2) cells. A diagonal move is allowed only if both cells it cuts past are free (no
-squeezing between two blocked cells that touch at a corner). The heuristic is the octile
-distance, which is admissible and consistent for these costs, so the path returned is a
-cheapest one. Ties on f are broken towards larger g (deeper nodes first), which cuts
-expansions on open maps; the tie-break term (``TIE * g`` < 1e-6 cells on any grid of up
-to 1000 x 1000) is smaller than the smallest difference between two distinct path costs
-``a + b*sqrt(2)``, so it never reorders them.
+Moves go to the 8 neighbouring cells; a straight move costs 1 cell, a diagonal one sqrt(2)
+cells, each times ``1 + extra`` of the cell moved into when an ``extra`` cost grid is given
+(a clearance cost, say: see :mod:`components.planner.core`). A diagonal move is allowed only
+if both cells it cuts past are free (no squeezing between two blocked cells that touch at a
+corner). The heuristic is the octile distance, which is admissible and consistent for these
+costs, so the path returned is a cheapest one (the extra costs are >= 0, so the heuristic
+stays admissible). Ties on f are broken towards larger g (deeper nodes first), which cuts
+expansions on open maps; the tie-break term (``TIE * g`` < 1e-6 cells on any grid of up to
+1000 x 1000) is smaller than the smallest difference between two distinct path costs ``a +
+b*sqrt(2)``, so without extra costs it never reorders them.
 
 Speed: the grid is padded with a ring of blocked cells, so neighbours need no bounds
 checks, and flattened to Python ``bytearray``/``list`` for O(1) element access (numpy
@@ -52,12 +54,17 @@ def octile(a: Cell, b: Cell) -> float:
     return max(dx, dy) + (SQRT2 - 1.0) * min(dx, dy)
 
 
-def astar(blocked: np.ndarray, start: Cell, goal: Cell) -> AStarResult:
+def astar(
+    blocked: np.ndarray, start: Cell, goal: Cell, extra: np.ndarray | None = None
+) -> AStarResult:
     """Cheapest 8-connected path over free cells of ``blocked[iy, ix]`` from start to goal.
 
-    ``start`` and ``goal`` are ``(ix, iy)``. The start cell may itself be blocked (the
-    robot stands where it stands); the goal must be free. Returns an empty result if the
-    goal is blocked, outside the grid or unreachable.
+    ``start`` and ``goal`` are ``(ix, iy)``; ``extra[iy, ix]`` (>= 0, the shape of
+    ``blocked``), if given, multiplies the cost of every move into a cell by ``1 + extra``.
+    The start cell may itself be blocked (the robot stands where it stands); the goal must
+    be free. Returns an empty result if the goal is blocked, outside the grid or
+    unreachable.
+
     """
     occ = np.asarray(blocked, dtype=bool)
     ny, nx = occ.shape
@@ -77,6 +84,12 @@ def astar(blocked: np.ndarray, start: Cell, goal: Cell) -> AStarResult:
     g = (gy + 1) * w + (gx + 1)
     pad.flat[s] = False  # leaving a blocked start is allowed
     free = bytearray((~pad).ravel().tobytes())
+    if extra is None:
+        mul = [1.0] * pad.size
+    else:
+        m = np.ones((ny + 2, w))
+        m[1:-1, 1:-1] += np.maximum(np.asarray(extra, dtype=float), 0.0)
+        mul = m.ravel().tolist()
 
     # Octile heuristic for every padded cell, as a plain list for fast indexing.
     ys, xs = np.divmod(np.arange(pad.size), w)
@@ -111,57 +124,69 @@ def astar(blocked: np.ndarray, start: Cell, goal: Cell) -> AStarResult:
             found = True
             break
         gp = gcost[p]
-        n1 = gp + 1.0
-        k1 = n1 * tie
         q = p + 1
-        if walk[q] and n1 < gcost[q]:
-            gcost[q] = n1
-            parent[q] = p
-            push(heap, (n1 + hs[q] - k1, q))
+        if walk[q]:
+            n = gp + 1.0 * mul[q]
+            if n < gcost[q]:
+                gcost[q] = n
+                parent[q] = p
+                push(heap, (n + hs[q] - n * tie, q))
         q = p - 1
-        if walk[q] and n1 < gcost[q]:
-            gcost[q] = n1
-            parent[q] = p
-            push(heap, (n1 + hs[q] - k1, q))
+        if walk[q]:
+            n = gp + 1.0 * mul[q]
+            if n < gcost[q]:
+                gcost[q] = n
+                parent[q] = p
+                push(heap, (n + hs[q] - n * tie, q))
         q = p + w
-        if walk[q] and n1 < gcost[q]:
-            gcost[q] = n1
-            parent[q] = p
-            push(heap, (n1 + hs[q] - k1, q))
+        if walk[q]:
+            n = gp + 1.0 * mul[q]
+            if n < gcost[q]:
+                gcost[q] = n
+                parent[q] = p
+                push(heap, (n + hs[q] - n * tie, q))
         q = p - w
-        if walk[q] and n1 < gcost[q]:
-            gcost[q] = n1
-            parent[q] = p
-            push(heap, (n1 + hs[q] - k1, q))
-        n2 = gp + SQRT2
-        k2 = n2 * tie
+        if walk[q]:
+            n = gp + 1.0 * mul[q]
+            if n < gcost[q]:
+                gcost[q] = n
+                parent[q] = p
+                push(heap, (n + hs[q] - n * tie, q))
         east, west = free[p + 1], free[p - 1]
         if free[p + w]:
             if east:
                 q = p + ne
-                if walk[q] and n2 < gcost[q]:
-                    gcost[q] = n2
-                    parent[q] = p
-                    push(heap, (n2 + hs[q] - k2, q))
+                if walk[q]:
+                    n = gp + SQRT2 * mul[q]
+                    if n < gcost[q]:
+                        gcost[q] = n
+                        parent[q] = p
+                        push(heap, (n + hs[q] - n * tie, q))
             if west:
                 q = p + nw
-                if walk[q] and n2 < gcost[q]:
-                    gcost[q] = n2
-                    parent[q] = p
-                    push(heap, (n2 + hs[q] - k2, q))
+                if walk[q]:
+                    n = gp + SQRT2 * mul[q]
+                    if n < gcost[q]:
+                        gcost[q] = n
+                        parent[q] = p
+                        push(heap, (n + hs[q] - n * tie, q))
         if free[p - w]:
             if east:
                 q = p + se
-                if walk[q] and n2 < gcost[q]:
-                    gcost[q] = n2
-                    parent[q] = p
-                    push(heap, (n2 + hs[q] - k2, q))
+                if walk[q]:
+                    n = gp + SQRT2 * mul[q]
+                    if n < gcost[q]:
+                        gcost[q] = n
+                        parent[q] = p
+                        push(heap, (n + hs[q] - n * tie, q))
             if west:
                 q = p + sw
-                if walk[q] and n2 < gcost[q]:
-                    gcost[q] = n2
-                    parent[q] = p
-                    push(heap, (n2 + hs[q] - k2, q))
+                if walk[q]:
+                    n = gp + SQRT2 * mul[q]
+                    if n < gcost[q]:
+                        gcost[q] = n
+                        parent[q] = p
+                        push(heap, (n + hs[q] - n * tie, q))
     if not found:
         return AStarResult((), math.inf, expanded)
     path = []

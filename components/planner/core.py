@@ -30,6 +30,15 @@ crosses the layer, which is when the node plans again. A goal the layer blocks, 
 it cuts off, is planned on the known map alone (``PlanResult.sensed_ignored``): the
 sensed layer can only help a plan, never make a goal fail.
 
+**Clearance.** The shortest path on the inflated map grazes every obstacle it passes at the
+inflation, where a reactive layer's avoid-obstacle schema already pushes hard (inside its
+safety margin, for the default 0.10 m of clearance). Where there is room, plans keep off: a
+move into a cell within ``clearance_band`` of the inflated obstacles (the plan's own
+occupancy: the map, and the sensed layer when it is used) costs ``1 + clearance_weight * (1
+- d / clearance_band)`` times its length, d [m] the cell's distance to them (cell centres,
+Euclidean). A narrow passage is still taken when it is the only way or much the shortest.
+``PlanResult.cost`` stays the plan's length [m].
+
 Failures are types::
 
     PlanError                  a goal that cannot be planned; ``.reason`` is a short code
@@ -53,7 +62,7 @@ from typing import Any
 import numpy as np
 
 from components.grid import OccupancyGrid, dilate, polygons_of_world
-from components.planner.astar import astar
+from components.planner.astar import SQRT2, astar
 
 Point = tuple[float, float]
 GoalSpec = str | Point
@@ -133,6 +142,10 @@ class PlannerConfig:
             taken for it and left out [m].
         skip_near: leading plan points this near the start are left out (unless the
             start was snapped out of the inflated map) [m].
+        clearance_band: width of the band beyond the inflated obstacles where a plan
+            pays for passing close (see the module docstring) [m]; 0 turns it off.
+        clearance_weight: extra cost of a step at the inflated boundary, falling linearly
+            to 0 at ``clearance_band`` [1, times the step's length]; 0 turns it off.
     """
 
     resolution: float = 0.1
@@ -145,6 +158,8 @@ class PlannerConfig:
     sensed_ttl: float = 30.0
     known_margin: float = 0.15
     skip_near: float = 0.3
+    clearance_band: float = 0.4
+    clearance_weight: float = 2.0
 
     def __post_init__(self) -> None:
         for name in ("include_unknown", "thin"):
@@ -159,11 +174,13 @@ class PlannerConfig:
             ("sensed_ttl", True),
             ("known_margin", False),
             ("skip_near", False),
+            ("clearance_band", False),
+            ("clearance_weight", False),
         ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise PlannerConfigError(f"{name}: expected a number, got {value!r}")
-            unit = "s" if name == "sensed_ttl" else "m"
+            unit = {"sensed_ttl": "s", "clearance_weight": "1"}.get(name, "m")
             if not math.isfinite(value) or value < 0 or (positive and value == 0):
                 raise PlannerConfigError(
                     f"{name}: must be {'>' if positive else '>='} 0 [{unit}], got {value!r}"
@@ -237,6 +254,15 @@ def thin_cells(
 
 LABEL_CHARS = 60
 """Longest part of a place name quoted in an error (a hostile goal may name 100 kB)."""
+
+
+def path_length(cells: Sequence[tuple[int, int]]) -> float:
+    """Length of a path of 8-connected cells [cells]: 1 per straight step, sqrt(2) per
+    diagonal one."""
+    n = 0.0
+    for (ax, ay), (bx, by) in zip(cells, cells[1:], strict=False):
+        n += SQRT2 if ax != bx and ay != by else 1.0
+    return n
 
 
 def goal_label(goal: GoalSpec | object) -> str:
@@ -483,7 +509,7 @@ class GridPlanner:
                 f"{self.config.start_snap} m"
             )
         g_cell = self._clamped_cell(gx, gy)
-        result = astar(occ, snapped, g_cell)
+        result = astar(occ, snapped, g_cell, self.clearance_cost(occ))
         label = goal_label(goal)
         if not result.found:
             raise Unreachable(f"no path from ({sx:.3f}, {sy:.3f}) to {label} on the map")
@@ -509,12 +535,28 @@ class GridPlanner:
         return PlanResult(
             points=tuple(points),
             cells=tuple(cells),
-            cost=result.cost * self.config.resolution,
+            cost=path_length(result.cells) * self.config.resolution,
             start=_round(self.grid.cell_to_world(*snapped)),
             goal=(gx, gy),
             start_snapped=snapped != s_cell,
             expanded=result.expanded,
         )
+
+    def clearance_cost(self, occ: np.ndarray) -> np.ndarray | None:
+        """The extra cost [1] of a move into each cell of ``occ`` [iy, ix] (see the module
+        docstring), or None when the clearance cost is off."""
+        c = self.config
+        k = int(math.ceil(c.clearance_band / c.resolution - 1e-9))
+        if k <= 0 or c.clearance_weight <= 0.0:
+            return None
+        extra = np.zeros(occ.shape)
+        reached = occ
+        for ring in range(1, k + 1):
+            grown = dilate(occ, ring)
+            d = (ring - 1) * c.resolution  # free space between the cell and the inflation
+            extra[grown & ~reached] = c.clearance_weight * max(0.0, 1.0 - d / c.clearance_band)
+            reached = grown
+        return extra
 
     def fixed_plan(self, points: Sequence[Sequence[float]]) -> tuple[Point, ...]:
         """Validate a given list of map-frame points (fixed-points mode); GoalOutsideMap if not."""

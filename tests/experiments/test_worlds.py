@@ -20,8 +20,11 @@ RADIUS = 0.26
 
 
 def _config(full: bool) -> PlannerConfig:
-    # the planner process's defaults: 0.1 m cells, robot radius + 0.1 m clearance
-    return PlannerConfig(resolution=0.1, inflate=RADIUS + 0.1, include_unknown=full)
+    # the planner process's grid: 0.1 m cells, robot radius + 0.1 m clearance; the worlds
+    # are placed on, and measured by, the shortest route (no clearance cost)
+    return PlannerConfig(
+        resolution=0.1, inflate=RADIUS + 0.1, include_unknown=full, clearance_weight=0.0
+    )
 
 
 def _point_polygon(p, poly) -> float:

@@ -24,8 +24,9 @@ from components.planner.core import (
 )
 
 
-def dijkstra(blocked: np.ndarray, start, goal) -> float:
-    """Reference: plain Dijkstra, same moves and corner rule, no heuristic."""
+def dijkstra(blocked: np.ndarray, start, goal, extra: np.ndarray | None = None) -> float:
+    """Reference: plain Dijkstra, same moves and corner rule, no heuristic; a move into a
+    cell costs its length times 1 + ``extra`` of that cell."""
     ny, nx = blocked.shape
 
     def free(x, y):
@@ -47,12 +48,36 @@ def dijkstra(blocked: np.ndarray, start, goal) -> float:
                     continue
                 if dx and dy and not (free(x + dx, y) and free(x, y + dy)):
                     continue
-                nd = d + (SQRT2 if dx and dy else 1.0)
                 q = (x + dx, y + dy)
+                mul = 1.0 if extra is None else 1.0 + extra[q[1], q[0]]
+                nd = d + (SQRT2 if dx and dy else 1.0) * mul
                 if nd < dist.get(q, math.inf):
                     dist[q] = nd
                     heapq.heappush(heap, (nd, q))
     return math.inf
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_astar_with_extra_costs_equals_the_weighted_dijkstra(seed):
+    rng = np.random.default_rng(100 + seed)
+    ny, nx = rng.integers(3, 25, size=2)
+    blocked = rng.random((ny, nx)) < rng.uniform(0.05, 0.35)
+    extra = rng.uniform(0.0, 3.0, size=(ny, nx)) * (rng.random((ny, nx)) < 0.5)
+    free = np.argwhere(~blocked)
+    if len(free) < 2:
+        pytest.skip("degenerate grid")
+    (sy, sx), (gy, gx) = free[rng.choice(len(free), 2, replace=False)]
+    start, goal = (int(sx), int(sy)), (int(gx), int(gy))
+    ref = dijkstra(blocked, start, goal, extra)
+    res = astar(blocked, start, goal, extra)
+    if math.isinf(ref):
+        assert not res.found
+        return
+    weighted = sum(
+        math.hypot(b[0] - a[0], b[1] - a[1]) * (1.0 + extra[b[1], b[0]])
+        for a, b in zip(res.cells, res.cells[1:], strict=False)
+    )
+    assert res.cost == pytest.approx(ref) and weighted == pytest.approx(ref)
 
 
 def path_cost(cells) -> float:
@@ -208,14 +233,18 @@ def test_planner_snaps_a_start_near_a_wall_out_of_the_inflation():
 
 
 def test_plan_without_thinning_sends_every_cell_but_the_start():
-    planner = GridPlanner(world=ROOM, config=PlannerConfig(thin=False, skip_near=0.0))
+    planner = GridPlanner(
+        world=ROOM, config=PlannerConfig(thin=False, skip_near=0.0, clearance_weight=0.0)
+    )
     res = planner.plan((1.0, 0.5), (2.0, 0.5))
     assert len(res.points) == len(res.cells) - 1
     assert res.cost == pytest.approx(1.0)
 
 
 def test_plan_leaves_out_points_next_to_the_robot():
-    planner = GridPlanner(world=ROOM, config=PlannerConfig(thin=False, skip_near=0.3))
+    planner = GridPlanner(
+        world=ROOM, config=PlannerConfig(thin=False, skip_near=0.3, clearance_weight=0.0)
+    )
     res = planner.plan((1.0, 0.5), (2.0, 0.5))
     assert all(math.dist(p, (1.0, 0.5)) >= 0.3 for p in res.points)
     assert len(res.points) == len(res.cells) - 3 and res.points[-1] == (2.0, 0.5)
@@ -250,3 +279,66 @@ def test_grid_from_plain_pair_and_world_like_object():
     b = OccupancyGrid.from_world((World.bounds, World.polygons), resolution=0.1)
     assert np.array_equal(a.occupied, b.occupied)
     assert a.occupied.sum() == 25
+
+
+CORRIDOR = {
+    "bounds": (0.0, 0.0, 8.0, 3.0),
+    "obstacles": [
+        # a box on the straight line, nearer the bottom wall: the short way round is the
+        # narrow gap below it, the roomy way the wide gap above
+        {"polygon": [(3.5, 0.95), (4.5, 0.95), (4.5, 1.6), (3.5, 1.6)], "known": True},
+    ],
+}
+
+
+def _min_clearance(planner: GridPlanner, res) -> float:
+    """Smallest distance [m] of the plan's cells to the inflated map's blocked cells."""
+    occ = planner.grid.occupied
+    bys, bxs = np.nonzero(occ)
+    r = planner.config.resolution
+    return min(float(np.min(np.hypot(bxs - ix, bys - iy))) * r for ix, iy in res.cells[1:-1])
+
+
+def test_the_clearance_cost_keeps_plans_off_obstacles_where_there_is_room():
+    def plan(weight: float):
+        cfg = PlannerConfig(inflate=0.36, clearance_weight=weight)
+        p = GridPlanner(world=CORRIDOR, config=cfg)
+        return p, p.plan((1.0, 1.2), (7.0, 1.2))
+
+    short_planner, short = plan(0.0)
+    clear_planner, clear = plan(2.0)
+    # the shortest plan grazes the inflation; the default keeps a band of free space
+    assert _min_clearance(short_planner, short) <= 0.11
+    assert _min_clearance(clear_planner, clear) >= 0.2
+    assert clear.cost >= short.cost  # cost is still the length [m] of the plan
+    assert clear.cost < 1.2 * short.cost
+    # the passage is still taken when it is the only way: close the wide gap
+    closed = dict(CORRIDOR)
+    closed["obstacles"] = [
+        *CORRIDOR["obstacles"],
+        {"polygon": [(3.5, 1.6), (4.5, 1.6), (4.5, 3.0), (3.5, 3.0)], "known": True},
+    ]
+    p = GridPlanner(world=closed, config=PlannerConfig(inflate=0.36))
+    res = p.plan((1.0, 1.2), (7.0, 1.2))
+    passing = [y for x, y in res.points if 3.4 <= x <= 4.6]
+    assert passing and max(passing) < 0.95  # through the gap below the box
+
+
+def test_the_clearance_cost_grid_falls_off_across_the_band():
+    cfg = PlannerConfig(resolution=0.1, inflate=0.0, clearance_band=0.4, clearance_weight=2.0)
+    world = {"bounds": (0.0, 0.0, 2.0, 1.0), "obstacles": []}
+    p = GridPlanner(world=world, config=cfg)
+    occ = np.zeros((10, 20), dtype=bool)
+    occ[:, 0] = True
+    extra = p.clearance_cost(occ)
+    assert extra is not None
+    row = extra[5]
+    assert row[0] == 0.0  # blocked cells pay nothing: they are never entered
+    assert list(row[1:6]) == pytest.approx([2.0, 1.5, 1.0, 0.5, 0.0])
+    assert np.all(row[6:] == 0.0)
+    assert (
+        GridPlanner(world=world, config=PlannerConfig(clearance_weight=0.0)).clearance_cost(occ)
+        is None
+    )
+    with pytest.raises(PlannerConfigError, match="clearance_band"):
+        PlannerConfig(clearance_band=-1.0)
