@@ -807,6 +807,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="extra inflation beyond the robot radius [m] (default: %(default)s)",
     )
     s.add_argument(
+        "--clearance-band",
+        type=float,
+        default=PlannerConfig.clearance_band,
+        metavar="M",
+        help="plans pay for passing within M of the inflated obstacles; 0: the shortest "
+        "path [m] (default: %(default)s)",
+    )
+    s.add_argument(
+        "--clearance-weight",
+        type=float,
+        default=PlannerConfig.clearance_weight,
+        metavar="W",
+        help="extra cost of a step at the inflated boundary, falling to 0 across the band "
+        "[1, times the step's length]; 0: the shortest path (default: %(default)s)",
+    )
+    s.add_argument(
         "--include-unknown",
         action="store_true",
         help="also map obstacles marked known=false (default: leave them out)",
@@ -942,6 +958,8 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
             max_spacing=args.max_spacing,
             start_snap=args.start_snap,
             sensed_ttl=args.sensed_ttl,
+            clearance_band=args.clearance_band,
+            clearance_weight=args.clearance_weight,
         )
     except PlannerConfigError as exc:
         raise ValueError(f"planner parameter {exc}") from None

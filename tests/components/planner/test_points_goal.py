@@ -163,3 +163,14 @@ async def test_the_process_loop_survives_hostile_goals_and_serves_a_points_goal(
         task.cancel()
         with pytest.raises(asyncio.CancelledError):
             await task
+
+
+def test_the_clearance_flags_reach_the_planner_and_bad_ones_name_the_field():
+    kwargs = configure(
+        build_parser().parse_args(["--clearance-band", "0.6", "--clearance-weight", "0"])
+    )
+    cfg = kwargs["planner"].config
+    assert (cfg.clearance_band, cfg.clearance_weight) == (0.6, 0.0)
+    assert configure(build_parser().parse_args([]))["planner"].config.clearance_weight == 2.0
+    with pytest.raises(ValueError, match="clearance_band"):
+        configure(build_parser().parse_args(["--clearance-band", "nan"]))
