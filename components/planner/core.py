@@ -37,7 +37,15 @@ move into a cell within ``clearance_band`` of the inflated obstacles (the plan's
 occupancy: the map, and the sensed layer when it is used) costs ``1 + clearance_weight * (1
 - d / clearance_band)`` times its length, d [m] the cell's distance to them (cell centres,
 Euclidean). A narrow passage is still taken when it is the only way or much the shortest.
-``PlanResult.cost`` stays the plan's length [m].
+``PlanResult.cost`` stays the length [m] of the grid path.
+
+**Smoothing.** An 8-connected path runs at multiples of 45 degrees, up to 8 % longer than the
+straight line, and a navigator that drives from point to point drives that zig-zag. With
+``thin`` and ``smooth`` on, the cells are pulled straight first: from each kept cell, the
+path goes directly to the farthest later cell (walking forward) that the straight segment
+reaches over free cells, none of which passes closer to an obstacle than the grid path did
+between them (no segment cell has a higher clearance cost than the worst cell of the part of
+the path it replaces), and then ``max_spacing`` adds points along each segment.
 
 Failures are types::
 
@@ -146,6 +154,8 @@ class PlannerConfig:
             pays for passing close (see the module docstring) [m]; 0 turns it off.
         clearance_weight: extra cost of a step at the inflated boundary, falling linearly
             to 0 at ``clearance_band`` [1, times the step's length]; 0 turns it off.
+        smooth: with ``thin``, pull the path straight between cells that see each other
+            (see the module docstring).
     """
 
     resolution: float = 0.1
@@ -160,9 +170,10 @@ class PlannerConfig:
     skip_near: float = 0.3
     clearance_band: float = 0.4
     clearance_weight: float = 2.0
+    smooth: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("include_unknown", "thin"):
+        for name in ("include_unknown", "thin", "smooth"):
             value = getattr(self, name)
             if not isinstance(value, bool):
                 raise PlannerConfigError(f"{name}: expected true/false, got {value!r}")
@@ -509,22 +520,27 @@ class GridPlanner:
                 f"{self.config.start_snap} m"
             )
         g_cell = self._clamped_cell(gx, gy)
-        result = astar(occ, snapped, g_cell, self.clearance_cost(occ))
+        extra = self.clearance_cost(occ)
+        result = astar(occ, snapped, g_cell, extra)
         label = goal_label(goal)
         if not result.found:
             raise Unreachable(f"no path from ({sx:.3f}, {sy:.3f}) to {label} on the map")
         cells = list(result.cells)
         if snapped != s_cell:
             cells = [s_cell, *cells]  # the robot's own cell, so the plan leads out of it
-        sent = (
-            thin_cells(cells, max_gap=max(1, int(self.config.max_spacing / self.config.resolution)))
-            if self.config.thin
-            else cells
-        )
-        # Leave out the cell the robot stands in; end on the exact goal.
-        body = sent[1:-1] if len(sent) >= 2 else []
+        cfg = self.config
+        if cfg.thin and cfg.smooth:
+            body = self._smoothed(cells, occ, extra)[1:-1]
+        else:
+            sent = (
+                thin_cells(cells, max_gap=max(1, int(cfg.max_spacing / cfg.resolution)))
+                if cfg.thin
+                else cells
+            )
+            # Leave out the cell the robot stands in; end on the exact goal.
+            body = [self.grid.cell_to_world(ix, iy) for ix, iy in sent[1:-1]]
         # Rounded to 1 um so that cell centres print as 1.65, not 1.6500000000000001.
-        points = [_round(self.grid.cell_to_world(ix, iy)) for ix, iy in body]
+        points = [_round(p) for p in body]
         if snapped == s_cell:
             # Cells next to the robot say nothing a navigator needs (it is already there)
             # and, replanning on the move, may lie just behind it.
@@ -541,6 +557,59 @@ class GridPlanner:
             start_snapped=snapped != s_cell,
             expanded=result.expanded,
         )
+
+    def _smoothed(
+        self, cells: Sequence[tuple[int, int]], occ: np.ndarray, extra: np.ndarray | None
+    ) -> list[Point]:
+        """The path through ``cells`` pulled straight (see the module docstring), as map
+        points [m] from the first cell's centre to the last's, at most ``max_spacing``
+        apart."""
+        n = len(cells)
+        kept = [0]
+        i = 0
+        while i < n - 1:
+            j = i + 1
+            worst = 0.0 if extra is None else float(extra[cells[j][1], cells[j][0]])
+            best = j
+            while j + 1 < n:
+                j += 1
+                if extra is not None:
+                    worst = max(worst, float(extra[cells[j][1], cells[j][0]]))
+                if not self._sees(cells[i], cells[j], occ, extra, worst):
+                    break
+                best = j
+            kept.append(best)
+            i = best
+        spacing = self.config.max_spacing
+        out: list[Point] = [self.grid.cell_to_world(*cells[0])]
+        for a, b in zip(kept, kept[1:], strict=False):
+            ax, ay = self.grid.cell_to_world(*cells[a])
+            bx, by = self.grid.cell_to_world(*cells[b])
+            k = max(1, int(math.ceil(math.hypot(bx - ax, by - ay) / spacing - 1e-9)))
+            out += [(ax + (bx - ax) * m / k, ay + (by - ay) * m / k) for m in range(1, k + 1)]
+        return out
+
+    def _sees(
+        self,
+        a: tuple[int, int],
+        b: tuple[int, int],
+        occ: np.ndarray,
+        extra: np.ndarray | None,
+        worst: float,
+    ) -> bool:
+        """Whether the segment between the centres of cells ``a`` and ``b`` crosses only
+        free cells of ``occ`` whose clearance cost is at most ``worst`` (sampled at a
+        quarter cell)."""
+        steps = max(1, int(math.ceil(4.0 * max(abs(b[0] - a[0]), abs(b[1] - a[1])))))
+        for m in range(1, steps):
+            fx = a[0] + (b[0] - a[0]) * m / steps
+            fy = a[1] + (b[1] - a[1]) * m / steps
+            # a sample on a cell boundary touches both cells
+            for ix in {math.floor(fx + 0.5 - 1e-9), math.ceil(fx - 0.5 + 1e-9)}:
+                for iy in {math.floor(fy + 0.5 - 1e-9), math.ceil(fy - 0.5 + 1e-9)}:
+                    if occ[iy, ix] or (extra is not None and extra[iy, ix] > worst + 1e-12):
+                        return False
+        return True
 
     def clearance_cost(self, occ: np.ndarray) -> np.ndarray | None:
         """The extra cost [1] of a move into each cell of ``occ`` [iy, ix] (see the module

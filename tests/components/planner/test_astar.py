@@ -342,3 +342,45 @@ def test_the_clearance_cost_grid_falls_off_across_the_band():
     )
     with pytest.raises(PlannerConfigError, match="clearance_band"):
         PlannerConfig(clearance_band=-1.0)
+
+
+def _polyline(start, points):
+    pts = [start, *points]
+    return sum(math.dist(a, b) for a, b in zip(pts, pts[1:], strict=False))
+
+
+def test_smoothing_pulls_an_open_plan_straight_and_keeps_the_spacing():
+    world = {"bounds": (0.0, 0.0, 8.0, 5.0), "obstacles": []}
+    start, goal = (1.0, 1.0), (7.0, 3.5)
+    smooth = GridPlanner(world=world, config=PlannerConfig()).plan(start, goal)
+    zigzag = GridPlanner(world=world, config=PlannerConfig(smooth=False)).plan(start, goal)
+    straight = math.dist(start, goal)
+    assert _polyline(start, smooth.points) == pytest.approx(straight, abs=0.1)
+    assert _polyline(start, zigzag.points) > straight + 0.3  # the 45-degree zig-zag
+    pts = [start, *smooth.points]
+    assert all(math.dist(a, b) <= 1.0 + 1e-9 for a, b in zip(pts, pts[1:], strict=False))
+    # every point lies on the line (to within the start cell's offset)
+    for x, y in smooth.points:
+        across = abs((goal[0] - start[0]) * (y - start[1]) - (goal[1] - start[1]) * (x - start[0]))
+        assert across / straight < 0.1
+
+
+def test_smoothing_never_cuts_closer_to_an_obstacle_than_the_grid_path():
+    cfg = PlannerConfig(inflate=0.36)
+    planner = GridPlanner(world=CORRIDOR, config=cfg)
+    res = planner.plan((1.0, 1.2), (7.0, 1.2))
+    raw = planner.raw.occupied
+    bys, bxs = np.nonzero(raw)
+    ox, oy = planner.grid.cell_to_world(bxs, bys)
+
+    def clearance_at(x, y):
+        return float(np.min(np.hypot(ox - x, oy - y)))
+
+    grid_path = [planner.grid.cell_to_world(ix, iy) for ix, iy in res.cells[1:-1]]
+    worst_grid = min(clearance_at(x, y) for x, y in grid_path)
+    pts = [planner.grid.cell_to_world(*res.cells[0]), *res.points]
+    for (ax, ay), (bx, by) in zip(pts, pts[1:], strict=False):
+        for m in range(21):
+            x, y = ax + (bx - ax) * m / 20, ay + (by - ay) * m / 20
+            assert clearance_at(x, y) >= worst_grid - planner.config.resolution
+    assert len(res.points) < len(grid_path)
