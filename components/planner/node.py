@@ -834,6 +834,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="send every grid cell (default: drop cells inside straight runs)",
     )
     s.add_argument(
+        "--no-smooth",
+        dest="smooth",
+        action="store_false",
+        help="with thinning, keep the grid path's 45-degree steps (default: pull the plan "
+        "straight between cells that see each other)",
+    )
+    s.add_argument(
         "--max-spacing",
         type=float,
         default=1.0,
@@ -956,6 +963,7 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
             include_unknown=args.include_unknown,
             thin=args.thin,
             max_spacing=args.max_spacing,
+            smooth=args.smooth,
             start_snap=args.start_snap,
             sensed_ttl=args.sensed_ttl,
             clearance_band=args.clearance_band,

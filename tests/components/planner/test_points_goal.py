@@ -171,6 +171,8 @@ def test_the_clearance_flags_reach_the_planner_and_bad_ones_name_the_field():
     )
     cfg = kwargs["planner"].config
     assert (cfg.clearance_band, cfg.clearance_weight) == (0.6, 0.0)
-    assert configure(build_parser().parse_args([]))["planner"].config.clearance_weight == 2.0
+    default = configure(build_parser().parse_args([]))["planner"].config
+    assert default.clearance_weight == 2.0 and default.smooth
+    assert not configure(build_parser().parse_args(["--no-smooth"]))["planner"].config.smooth
     with pytest.raises(ValueError, match="clearance_band"):
         configure(build_parser().parse_args(["--clearance-band", "nan"]))
