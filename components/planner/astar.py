@@ -106,7 +106,8 @@ def astar(
     walk = bytearray(free)
     gcost[s] = 0.0
     # Heap keys are f - TIE * g: ties on f go to the deeper node; TIE * g (< 1e-6 cells)
-    # is far below the smallest gap between distinct path costs a + b*sqrt(2) here.
+    # is far below the smallest gap between distinct path costs a + b*sqrt(2) without
+    # extra costs; with them it can cost at most that much of optimality.
     tie = TIE
     heap: list[tuple[float, int]] = [(hs[s], s)]
     push, pop = heapq.heappush, heapq.heappop

@@ -14,12 +14,13 @@ approximate trajectory from one object or place to another". This core does the 
   trajectories, §5.1-5.2).
 
 Plan shape: the start cell is left out (the robot is already there) and the last point is
-the goal itself rather than its cell's centre. With ``thin`` on, cells inside straight
-runs are dropped: a cell is kept where the path changes direction, and at least every
-``max_spacing / resolution`` cells along the path (``max_spacing`` metres on straight
-runs, up to sqrt(2) times that on diagonal ones), so the plan is still a sequence of grid
-cells, only sparser. With
-``thin`` off, every cell is sent.
+the goal itself rather than its cell's centre. With ``thin`` and ``smooth`` on (the
+default), the path is pulled straight (see "Smoothing" below) and sent as points at most
+``max_spacing`` apart along its straight segments. With ``smooth`` off, cells inside
+straight runs are dropped: a cell is kept where the path changes direction, and at least
+every ``max_spacing / resolution`` cells along the path (``max_spacing`` metres on
+straight runs, up to sqrt(2) times that on diagonal ones), so the plan is still a sequence
+of grid cells, only sparser. With ``thin`` off, every cell is sent.
 
 **Sensed obstacles (Fig. 3-C).** RADIC returns the obstacles its range sensors see
 (``radic/obstacles``). :meth:`GridPlanner.add_sensed` adds them to a layer of their own,
@@ -87,6 +88,7 @@ __all__ = [
     "Unreachable",
     "UnknownPlace",
     "goal_label",
+    "path_length",
     "thin_cells",
 ]
 
