@@ -46,7 +46,8 @@ straight line, and a navigator that drives from point to point drives that zig-z
 path goes directly to the farthest later cell (walking forward) that the straight segment
 reaches over free cells, none of which passes closer to an obstacle than the grid path did
 between them (no segment cell has a higher clearance cost than the worst cell of the part of
-the path it replaces), and then ``max_spacing`` adds points along each segment.
+the path it replaces; where the segment runs along a cell boundary, the cheaper side
+counts), and then ``max_spacing`` adds points along each segment.
 
 Failures are types::
 
@@ -606,11 +607,20 @@ class GridPlanner:
         for m in range(1, steps):
             fx = a[0] + (b[0] - a[0]) * m / steps
             fy = a[1] + (b[1] - a[1]) * m / steps
-            # a sample on a cell boundary touches both cells
+            # A sample on a cell boundary touches every cell there: all must be free, but
+            # the segment runs between them, no closer to an obstacle than the nearer, so
+            # its cost is the least of theirs. Else a path along the band's staircase edge
+            # (diagonal moves through cells of cost 0 whose corners touch the band) could
+            # never be pulled straight.
+            cost = math.inf
             for ix in {math.floor(fx + 0.5 - 1e-9), math.ceil(fx - 0.5 + 1e-9)}:
                 for iy in {math.floor(fy + 0.5 - 1e-9), math.ceil(fy - 0.5 + 1e-9)}:
-                    if occ[iy, ix] or (extra is not None and extra[iy, ix] > worst + 1e-12):
+                    if occ[iy, ix]:
                         return False
+                    if extra is not None:
+                        cost = min(cost, float(extra[iy, ix]))
+            if extra is not None and cost > worst + 1e-12:
+                return False
         return True
 
     def clearance_cost(self, occ: np.ndarray) -> np.ndarray | None:

@@ -384,3 +384,23 @@ def test_smoothing_never_cuts_closer_to_an_obstacle_than_the_grid_path():
             x, y = ax + (bx - ax) * m / 20, ay + (by - ay) * m / 20
             assert clearance_at(x, y) >= worst_grid - planner.config.resolution
     assert len(res.points) < len(grid_path)
+
+
+def test_smoothing_pulls_straight_a_path_that_leaves_along_the_bands_staircase_edge():
+    # A* leaves the box's corner by diagonal moves through free cells whose corners touch
+    # the clearance band; the straight line to the goal runs clear of the band, so the plan
+    # must take it (seed 9 of the clutter worlds, where the robot followed the staircase).
+    (cx, cy), (hw, hh), a = (4.136, 3.925), (1.483 / 2, 1.028 / 2), 2.327
+    c, s = math.cos(a), math.sin(a)
+    box = [
+        (cx + c * u - s * v, cy + s * u + c * v)
+        for u, v in ((-hw, -hh), (hw, -hh), (hw, hh), (-hw, hh))
+    ]
+    world = {"bounds": (0.0, 0.0, 11.351, 6.147), "obstacles": [{"polygon": box}]}
+    start, goal = (4.45, 2.25), (9.978, 4.962)
+    res = GridPlanner(world=world, config=PlannerConfig(inflate=0.36)).plan(start, goal)
+    straight = math.dist(start, goal)
+    for x, y in res.points:
+        across = abs((goal[0] - start[0]) * (y - start[1]) - (goal[1] - start[1]) * (x - start[0]))
+        assert across / straight < 0.1
+    assert len(res.points) <= math.ceil(straight / PlannerConfig().max_spacing) + 1
