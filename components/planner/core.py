@@ -42,12 +42,14 @@ Euclidean). A narrow passage is still taken when it is the only way or much the 
 
 **Smoothing.** An 8-connected path runs at multiples of 45 degrees, up to 8 % longer than the
 straight line, and a navigator that drives from point to point drives that zig-zag. With
-``thin`` and ``smooth`` on, the cells are pulled straight first: from each kept cell, the
-path goes directly to the farthest later cell (walking forward) that the straight segment
-reaches over free cells, none of which passes closer to an obstacle than the grid path did
-between them (no segment cell has a higher clearance cost than the worst cell of the part of
-the path it replaces; where the segment runs along a cell boundary, the cheaper side
-counts), and then ``max_spacing`` adds points along each segment.
+``thin`` and ``smooth`` on, the cells are pulled straight first: the plan is the shortest
+chain of straight segments between cells of the path (a DP over candidate bends: every
+``SMOOTH_STRIDE``-th cell, the cells where the path turns, and the bends of a greedy pull
+that walks to the farthest cell it sees, so the chain is never longer than that pull). A
+segment may only run over free cells and never closer to an obstacle than the grid path
+did between its ends (no segment cell has a higher clearance cost than the worst cell of
+the part of the path it replaces; where the segment runs along a cell boundary, the
+cheaper side counts). Then ``max_spacing`` adds points along each segment.
 
 Failures are types::
 
@@ -241,6 +243,10 @@ class PlanResult:
     start_snapped: bool
     expanded: int
     sensed_ignored: bool = False
+
+
+SMOOTH_STRIDE = 3
+"""Smoothing may bend a plan at every this many cells of the grid path (and where it turns)."""
 
 
 def thin_cells(
@@ -568,21 +574,53 @@ class GridPlanner:
         points [m] from the first cell's centre to the last's, at most ``max_spacing``
         apart."""
         n = len(cells)
-        kept = [0]
+        cost = None if extra is None else np.array([extra[iy, ix] for ix, iy in cells])
+        # Shortest chain of segments between path cells (a DP; each start scanned forward
+        # to its first blocked end): a greedy "farthest visible cell" keeps a corner
+        # wherever its first segment happens to end, which can leave an L where one
+        # straight segment from a later cell would do. The chain may bend at every
+        # SMOOTH_STRIDE-th cell, where the path turns, and where the greedy pull bends
+        # (so it is never longer than that), which keeps the DP's line-of-sight tests to
+        # a few hundred. Between two neighbouring candidates the path runs straight.
+        greedy = [0]
         i = 0
         while i < n - 1:
-            j = i + 1
-            worst = 0.0 if extra is None else float(extra[cells[j][1], cells[j][0]])
-            best = j
+            j = best_j = i + 1
+            worst = 0.0 if cost is None else float(cost[j])
             while j + 1 < n:
                 j += 1
-                if extra is not None:
-                    worst = max(worst, float(extra[cells[j][1], cells[j][0]]))
+                if cost is not None:
+                    worst = max(worst, float(cost[j]))
                 if not self._sees(cells[i], cells[j], occ, extra, worst):
                     break
-                best = j
-            kept.append(best)
-            i = best
+                best_j = j
+            greedy.append(best_j)
+            i = best_j
+        cand = sorted(
+            {n - 1, *greedy, *range(0, n, SMOOTH_STRIDE)}
+            | {
+                k
+                for k in range(1, n - 1)
+                if (cells[k][0] - cells[k - 1][0], cells[k][1] - cells[k - 1][1])
+                != (cells[k + 1][0] - cells[k][0], cells[k + 1][1] - cells[k][1])
+            }
+        )
+        best = {0: 0.0}
+        prev: dict[int, int] = {}
+        for a, i in enumerate(cand[:-1]):
+            if i not in best:
+                continue
+            for b, j in enumerate(cand[a + 1 :]):
+                worst = 0.0 if cost is None else float(cost[i + 1 : j + 1].max())
+                if b > 0 and not self._sees(cells[i], cells[j], occ, extra, worst):
+                    break
+                d = best[i] + math.hypot(cells[j][0] - cells[i][0], cells[j][1] - cells[i][1])
+                if d < best.get(j, math.inf) - 1e-9:
+                    best[j], prev[j] = d, i
+        kept = [n - 1]
+        while kept[-1] != 0:
+            kept.append(prev[kept[-1]])
+        kept.reverse()
         spacing = self.config.max_spacing
         out: list[Point] = [self.grid.cell_to_world(*cells[0])]
         for a, b in zip(kept, kept[1:], strict=False):
@@ -604,24 +642,27 @@ class GridPlanner:
         free cells of ``occ`` whose clearance cost is at most ``worst`` (sampled at a
         quarter cell)."""
         steps = max(1, int(math.ceil(4.0 * max(abs(b[0] - a[0]), abs(b[1] - a[1])))))
-        for m in range(1, steps):
-            fx = a[0] + (b[0] - a[0]) * m / steps
-            fy = a[1] + (b[1] - a[1]) * m / steps
-            # A sample on a cell boundary touches every cell there: all must be free, but
-            # the segment runs between them, no closer to an obstacle than the nearer, so
-            # its cost is the least of theirs. Else a path along the band's staircase edge
-            # (diagonal moves through cells of cost 0 whose corners touch the band) could
-            # never be pulled straight.
-            cost = math.inf
-            for ix in {math.floor(fx + 0.5 - 1e-9), math.ceil(fx - 0.5 + 1e-9)}:
-                for iy in {math.floor(fy + 0.5 - 1e-9), math.ceil(fy - 0.5 + 1e-9)}:
-                    if occ[iy, ix]:
-                        return False
-                    if extra is not None:
-                        cost = min(cost, float(extra[iy, ix]))
-            if extra is not None and cost > worst + 1e-12:
-                return False
-        return True
+        if steps <= 1:
+            return True
+        m = np.arange(1, steps) / steps
+        fx = a[0] + (b[0] - a[0]) * m
+        fy = a[1] + (b[1] - a[1]) * m
+        # A sample on a cell boundary touches every cell there: all must be free, but the
+        # segment runs between them, no closer to an obstacle than the nearer, so its
+        # cost is the least of theirs. Else a path along the band's staircase edge
+        # (diagonal moves through cells of cost 0 whose corners touch the band) could
+        # never be pulled straight.
+        xs = (np.floor(fx + 0.5 - 1e-9).astype(int), np.ceil(fx - 0.5 + 1e-9).astype(int))
+        ys = (np.floor(fy + 0.5 - 1e-9).astype(int), np.ceil(fy - 0.5 + 1e-9).astype(int))
+        least = None
+        for ix in xs:
+            for iy in ys:
+                if occ[iy, ix].any():
+                    return False
+                if extra is not None:
+                    c = extra[iy, ix]
+                    least = c if least is None else np.minimum(least, c)
+        return least is None or float(least.max()) <= worst + 1e-12
 
     def clearance_cost(self, occ: np.ndarray) -> np.ndarray | None:
         """The extra cost [1] of a move into each cell of ``occ`` [iy, ix] (see the module

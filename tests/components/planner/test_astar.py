@@ -404,3 +404,70 @@ def test_smoothing_pulls_straight_a_path_that_leaves_along_the_bands_staircase_e
         across = abs((goal[0] - start[0]) * (y - start[1]) - (goal[1] - start[1]) * (x - start[0]))
         assert across / straight < 0.1
     assert len(res.points) <= math.ceil(straight / PlannerConfig().max_spacing) + 1
+
+
+def _box(center, size, angle):
+    (cx, cy), (hw, hh) = center, (size[0] / 2, size[1] / 2)
+    c, s = math.cos(angle), math.sin(angle)
+    return [
+        (cx + c * u - s * v, cy + s * u + c * v)
+        for u, v in ((-hw, -hh), (hw, -hh), (hw, hh), (-hw, hh))
+    ]
+
+
+def test_smoothing_bends_where_the_shortest_chain_does_not_where_the_first_segment_ends():
+    # Clutter seed 0: the grid path leaves a tilted box diagonally, then runs straight up
+    # to the goal. The farthest cell seen from the start is the diagonal's end, so a greedy
+    # pull kept an L there; one bend part-way along the diagonal is 0.1 m shorter.
+    box = _box((6.446, 2.586), (1.186, 0.92), 2.267)
+    world = {"bounds": (0.0, 0.0, 10.185, 6.079), "obstacles": [{"polygon": box}]}
+    start, goal = (7.35, 1.55), (8.734, 4.888)
+    planner = GridPlanner(world=world, config=PlannerConfig(inflate=0.36))
+    res = planner.plan(start, goal)
+    length = _polyline(start, res.points)
+    # the L through the diagonal's end (8.75, 2.95) that the greedy pull kept
+    assert length < math.dist(start, (8.75, 2.95)) + math.dist((8.75, 2.95), goal) - 0.1
+    # and it is still no closer to the box than the clearance band allows
+    occ = planner.grid.occupied
+    extra = planner.clearance_cost(occ)
+    pts = [start, *res.points]
+    for (ax, ay), (bx, by) in zip(pts, pts[1:], strict=False):
+        for m in range(41):
+            ix, iy = planner.grid.world_to_cell(ax + (bx - ax) * m / 40, ay + (by - ay) * m / 40)
+            assert not occ[iy, ix] and extra[iy, ix] < 0.5 * PlannerConfig().clearance_weight
+
+
+def test_smoothing_is_never_longer_than_a_greedy_pull_over_the_same_cells():
+    rng = np.random.default_rng(7)
+    checked = 0
+    for _ in range(15):
+        obstacles = [
+            {"polygon": _box(rng.uniform((1, 1), (9, 5)), rng.uniform(0.3, 1.2, 2), a)}
+            for a in rng.uniform(0, 3, int(rng.integers(2, 7)))
+        ]
+        world = {"bounds": (0.0, 0.0, 10.0, 6.0), "obstacles": obstacles}
+        planner = GridPlanner(world=world, config=PlannerConfig(inflate=0.36))
+        try:
+            res = planner.plan((0.5, 0.5), (9.5, 5.5))
+        except PlanError:
+            continue
+        cells, occ = list(res.cells), planner.grid.occupied
+        extra = planner.clearance_cost(occ)
+        kept, i = [0], 0  # the greedy reference: the farthest cell seen, walking forward
+        while i < len(cells) - 1:
+            j = best = i + 1
+            while j + 1 < len(cells):
+                j += 1
+                worst = max(float(extra[y, x]) for x, y in cells[i + 1 : j + 1])
+                if not planner._sees(cells[i], cells[j], occ, extra, worst):
+                    break
+                best = j
+            kept.append(best)
+            i = best
+        greedy = sum(math.dist(cells[a], cells[b]) for a, b in zip(kept, kept[1:], strict=False))
+        pts = planner._smoothed(cells, occ, extra)
+        smooth = _polyline(pts[0], pts[1:]) / planner.config.resolution
+        assert pts[-1] == planner.grid.cell_to_world(*cells[-1])
+        assert smooth <= greedy + 1e-6
+        checked += 1
+    assert checked >= 10
