@@ -70,6 +70,11 @@ NAVIGATION_COMPONENTS = {
 WORST = 5
 """Worlds in ``clutter_worst.png``."""
 
+COMMON_GOAL_M = 0.5
+"""Radius [m] of the goal region both systems' times are also measured to: the navigators
+stop at different tolerances (RADIC's task epsilon, 0.15 m; the baseline's goal_size,
+0.4 m), so their times to stop compare different distances; this one does not."""
+
 ARRIVE_SLACK_M = 0.1
 """Slack [m] beyond the navigator's tolerance for "arrived": a navigator that stopped
 within its tolerance by its own estimate may be a few cm further from the goal in truth."""
@@ -128,6 +133,7 @@ def world_info(world: worlds.GeneratedWorld, file: Path) -> dict[str, Any]:
         "attempt": world.attempt,
         "file": str(file),
         "time_limit": world.scenario["task"]["time_limit"],
+        "goal": list(world.scenario["world"]["places"]["goal"]),
     }
 
 
@@ -228,6 +234,30 @@ def time_ratio(runs: dict[str, Record]) -> float:
         return math.nan
     t_r = _num(runs["radic"]["summary"], "sim_time_s")
     t_b = _num(runs["baseline"]["summary"], "sim_time_s")
+    return t_r / t_b if t_b > 0 else math.nan
+
+
+def goal_time(record: Record, radius: float = COMMON_GOAL_M) -> float:
+    """Sim time [s] from the first motion until the ground truth first came within
+    ``radius`` [m] of the goal; NaN when it never did or the record lacks the data."""
+    goal = record.get("world", {}).get("goal")
+    if goal is None:  # records written before worlds kept their goal
+        goal = ((record.get("picture") or {}).get("world") or {}).get("places", {}).get("goal")
+    traj, t0 = record.get("trajectory"), record.get("t_motion")
+    if goal is None or not traj or not isinstance(t0, int | float):
+        return math.nan
+    gx, gy = float(goal[0]), float(goal[1])
+    for row in traj:
+        if math.hypot(float(row[1]) - gx, float(row[2]) - gy) <= radius:
+            return max(0.0, float(row[0]) - float(t0))
+    return math.nan
+
+
+def goal_time_ratio(runs: dict[str, Record]) -> float:
+    """RADIC's :func:`goal_time` over the baseline's (NaN without both)."""
+    if "radic" not in runs or "baseline" not in runs:
+        return math.nan
+    t_r, t_b = goal_time(runs["radic"]), goal_time(runs["baseline"])
     return t_r / t_b if t_b > 0 else math.nan
 
 
@@ -349,9 +379,21 @@ def ratio_line(records: list[Record]) -> str:
         and success(g["radic"]["summary"])
         and success(g["baseline"]["summary"])
     )
+    region = [
+        goal_time_ratio(g)
+        for g in groups.values()
+        if "radic" in g
+        and "baseline" in g
+        and arrived(g["radic"]["summary"])
+        and arrived(g["baseline"]["summary"])
+    ]
+    region = [r for r in region if math.isfinite(r)]
     return (
         f"Median time ratio RADIC / baseline: {_f(_median(both))} over the {len(both)} "
-        f"world(s) where both arrived (max {_f(_max(both))}); both succeeded in {both_ok}."
+        f"world(s) where both arrived (max {_f(_max(both))}); both succeeded in {both_ok}. "
+        f"To a common {COMMON_GOAL_M:g} m of the goal (the time each first came that near, "
+        f"in truth; the times above run until each navigator stops, at its own tolerance): "
+        f"{_f(_median(region))} over {len(region)} (max {_f(_max(region))})."
     )
 
 

@@ -53,10 +53,16 @@ body radius 0.26 + lateral clearance 0.08) has straight ahead among the range po
 of S-change (laser and sonar, at most ``guard_max_age`` 0.35 s old), stop = 0.08 m,
 slow = 0.7 m (where the reactive layer's governor starts braking), guard_min_ratio =
 0.1; q = 1 when the active goal lies ahead and nearer than f (the obstacle is beyond
-it). In the open (q = 1) a cruising reactive layer weighs 1 against the goal's 3 and
-one that stops (rho = 0) 3: wandering bends the path but cannot cancel the goal. With
-an obstacle 0.39 m ahead (q = 0.5) the weight is 4x that, at f <= 0.14 m 100x: the
-reactive layer's turn away dominates. Why the free distance and not v_r alone: RADIC
+it). With a range point within ``reactive_range`` (0.8 m, just beyond the schema
+layer's 0.5 m sphere of influence from its 0.26 m body) a cruising reactive layer
+weighs 1 against the goal's 3 and one that stops (rho = 0) 3. With an obstacle 0.39 m
+ahead (q = 0.5) the weight is 4x that, at f <= 0.14 m 100x: the reactive layer's turn
+away dominates. With nothing that near, what the reactive layer sends is its wander
+alone: rho does not count and L_r falls off as (reactive_range / d)^2, d [m] the
+nearest range point's distance (the inverse square of §4.1 continued), so wandering
+in the open bends the path little (measured on the clutter worlds: with the weight of
+1-3 there, each wander turn swung the heading by 10-15 degrees and the robot turned
+2-4x as much in total as the baseline). Why the free distance and not v_r alone: RADIC
 sees (v, w) only, and the schema layer sends the same (0, ±w_max) when it brakes for
 an obstacle and when it turns on the spot towards a wander heading behind it;
 measured, weighting by rho alone (or by a persistence filter on it) makes the robot
@@ -263,7 +269,8 @@ class NavConfig:
     epsilon [m]: within() radius for plan points. speed [m/s]: speed limit when a plan
     has none. goal_gain, reactive_gain [1]: attraction and reactive vector lengths.
     reactive_horizon [s]: the reactive (v, w) points at angle w·horizon.
-    reactive_invert, reactive_urgency [1]: see NavigationAdapter.default_action.
+    reactive_invert, reactive_urgency [1], reactive_range [m] or None: see
+    NavigationAdapter.default_action.
     heading_gain [1/s], max_turn_rate [rad/s], turn_in_place_angle [rad]: see to_cmd.
     follow_reactive_speed: scale v by the reactive layer's relative speed.
     range_guard: cap v by the free distance along the commanded arc (see
@@ -303,6 +310,7 @@ class NavConfig:
     reactive_horizon: float = 0.5
     reactive_invert: bool = False
     reactive_urgency: float = 2.0
+    reactive_range: float | None = 0.8
     heading_gain: float = 1.5
     max_turn_rate: float = 1.0
     turn_in_place_angle: float = 1.0
@@ -827,7 +835,8 @@ class NavigationAdapter:
         return NavState(s_change.t, p.x, p.y, p.theta)
 
     def default_action(self, r_out: tuple[float, ...]) -> NavAction:
-        """Reactive (v [m/s], w [rad/s][, v_ref [m/s]]) -> robot-centric vector.
+        """Reactive (v [m/s], w [rad/s][, v_ref [m/s][, q [1][, near [m]]]]) ->
+        robot-centric vector.
 
         Angle: clip(w·horizon, ±pi); with ``reactive_invert`` at least acos(v/v_ref)
         on the side of w (the inverse of the schema rule v = v_max·cos(phi): a
@@ -837,6 +846,13 @@ class NavigationAdapter:
         (§4.1's inverse square). v_ref is the reactive layer's highest speed so far
         (absent: 1 = no slowdown information); q [1] the free-distance ratio of
         :func:`free_ratio` (absent: 1, no range data).
+
+        ``near`` [m] is the distance of the nearest range point. Beyond
+        ``reactive_range`` (None: never) nothing is close enough for the reactive
+        layer's obstacle avoidance, so what it sends is its wander: its slowdown does
+        not count (it is turning towards a wander heading, not braking), and the length
+        falls off as (reactive_range / near)^2, §4.1's inverse square of the obstacle's
+        distance continued past the range.
         """
         v, w = r_out[0], r_out[1]
         v_ref = r_out[2] if len(r_out) > 2 else 0.0
@@ -845,12 +861,16 @@ class NavigationAdapter:
         cfg = self.config
         ratio = max(0.0, min(1.0, v / v_ref)) if v_ref > 0.0 else 1.0
         q = r_out[3] if len(r_out) > 3 else 1.0
+        slowdown, falloff = 1.0 - ratio, 1.0
+        reach = cfg.reactive_range
+        if len(r_out) > 4 and reach is not None and r_out[4] > reach:
+            slowdown, falloff = 0.0, (reach / r_out[4]) ** 2
         a = max(-math.pi, min(math.pi, w * cfg.reactive_horizon))
         if cfg.reactive_invert and v >= 0.0 and w != 0.0:
             a = math.copysign(max(abs(a), math.acos(ratio)), w)
         if v < 0.0:
             a = wrap_angle(math.pi - a)  # reversing: the motion points backwards
-        g = cfg.reactive_gain * (1.0 + cfg.reactive_urgency * (1.0 - ratio)) / (q * q)
+        g = cfg.reactive_gain * falloff * (1.0 + cfg.reactive_urgency * slowdown) / (q * q)
         return NavAction(v, w, g * math.cos(a), g * math.sin(a))
 
     def update_goal(
@@ -1580,8 +1600,14 @@ class NavigationRadic:
         if v > self._v_r_max:
             self._v_r_max = v
         space = self._fresh_cache[2] if pts is not None else None
-        q = 1.0 if pts is None else free_ratio(pts, self.config, self._goal_ahead(), space=space)
-        r_out = (v, w, self._v_r_max, q)
+        if pts is None:
+            r_out: tuple[float, ...] = (v, w, self._v_r_max, 1.0)
+        else:
+            q = free_ratio(pts, self.config, self._goal_ahead(), space=space)
+            near = (
+                math.sqrt(float(np.min(np.einsum("ij,ij->i", pts, pts)))) if len(pts) else math.inf
+            )
+            r_out = (v, w, self._v_r_max, q, near)
         action = self.core.update(r_out, sense, d_goals, self.strategy)
         self.updates += 1
         if self.keep_vectors:
@@ -1590,7 +1616,7 @@ class NavigationRadic:
                 (react.x, react.y),
                 (action.x - react.x, action.y - react.y),
                 (action.x, action.y),
-                q,
+                r_out[3],
             )
         for r in self.core.removed:
             p = r.goal.value

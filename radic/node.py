@@ -728,6 +728,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="M",
         help="move blocked goals this far clear of sensed obstacles [m]; 0 = off",
     )
+    n.add_argument(
+        "--reactive-range",
+        type=float,
+        metavar="M",
+        help="with no range point this near, the reactive vector is wander: its slowdown "
+        "adds no weight and its length falls off as the inverse square of the nearest "
+        f"point's distance [m]; 0 = off (default {NavConfig.reactive_range})",
+    )
     o = p.add_argument_group("outputs")
     o.add_argument(
         "--silence-timeout",
@@ -899,6 +907,12 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
         if not math.isfinite(args.stall_time) or args.stall_time < 0:
             raise ValueError(f"--stall-time must be >= 0 s (0 = off), got {args.stall_time}")
         nav["stall_time"] = args.stall_time if args.stall_time > 0 else None
+    if args.reactive_range is not None:
+        if not math.isfinite(args.reactive_range) or args.reactive_range < 0:
+            raise ValueError(
+                f"--reactive-range must be >= 0 m (0 = off), got {args.reactive_range}"
+            )
+        nav["reactive_range"] = args.reactive_range if args.reactive_range > 0 else None
     landmarks = None
     if args.landmarks if args.landmarks is not None else bool(posts):
         radius, max_age = args.landmark_radius, args.landmark_max_age

@@ -84,6 +84,31 @@ def test_success_and_arrived() -> None:
     assert "unfinished" in clutter.why({**s, "ok": False, "reached": 1, "truth_reached": 1})
 
 
+def test_goal_time_is_the_first_true_approach_within_the_common_radius() -> None:
+    rec = _rec(0, "radic", t=30.0, d=5.5)
+    rec["world"]["goal"] = [3.0, 1.0]
+    rec["t_motion"] = 0.5
+    rec["trajectory"] = [[0.0, 1.0, 1.0, 0.0], [1.0, 2.0, 1.0, 0.0], [2.0, 2.6, 1.0, 0.0]]
+    rec["trajectory"] += [[3.0, 2.9, 1.0, 0.0]]
+    assert clutter.goal_time(rec) == pytest.approx(1.5)  # 0.4 m off at t = 2 s, from 0.5 s
+    assert clutter.goal_time(rec, 0.2) == pytest.approx(2.5)
+    assert clutter.goal_time(rec, 0.05) != clutter.goal_time(rec, 0.05)  # never: NaN
+    del rec["world"]["goal"]  # an older record: the goal from its picture
+    rec["picture"] = {"world": {"places": {"goal": [3.0, 1.0]}}}
+    assert clutter.goal_time(rec) == pytest.approx(1.5)
+    del rec["t_motion"]
+    assert clutter.goal_time(rec) != clutter.goal_time(rec)
+
+
+def test_the_ratio_line_also_compares_times_to_a_common_goal_region() -> None:
+    recs = _records()
+    for r in recs:  # RADIC comes within 0.5 m at t = 2 s; the baseline at t = 1 s
+        r["world"]["goal"] = [3.0, 1.0] if r["system"] == "radic" else [2.0, 1.5]
+        r["t_motion"] = 0.0
+    line = clutter.ratio_line(recs)
+    assert "To a common 0.5 m of the goal" in line and ": 2.00 over 3 (max 2.00)" in line
+
+
 def test_worst_orders_radic_failures_then_time_ratio() -> None:
     recs = _records()
     assert clutter.worst(recs) == [1, 2, 0, 3]  # fails: 1 (ratio 2.0), 2 (0.2); then 0, 3

@@ -119,10 +119,13 @@ def test_floating_points_and_segment_pursuit_each_reduce_triangle_cross_track_er
     fp_kinds = ["plan", "outgoing", "incoming", "plan", "outgoing", "incoming", "plan"]
     assert kinds["plain"] == kinds["carrot"] == ["plan"] * 3
     assert kinds["floating"] == kinds["both"] == ["outgoing", "incoming", *fp_kinds]
-    # measured RMS [m]: plain 0.085, floating 0.064, carrot 0.046, both 0.043
+    # measured RMS [m]: plain 0.038, floating 0.025, carrot 0.023, both 0.020 (before the
+    # reactive vector fell off in the open, NavConfig.reactive_range: 0.085, 0.064, 0.046,
+    # 0.043; the wander no longer bends the legs, so there is less for either to correct)
     assert rms["floating"] < 0.85 * rms["plain"]  # floating points without the carrot
     assert rms["carrot"] < 0.7 * rms["plain"]  # the carrot without floating points
-    assert rms["both"] < 0.8 * rms["floating"]  # the carrot on top of floating points
+    assert rms["both"] < 0.9 * rms["floating"]  # the carrot on top of floating points
+    assert rms["both"] < rms["carrot"]  # and floating points on top of the carrot
 
 
 def test_tangent_box_passed():

@@ -123,6 +123,8 @@ def test_without_validation_the_issue_cases_crash_the_handler(kw):
         (["--goal-gain", "1e300"], "NavConfig.goal_gain (1e+300) must be at most 1e+06"),
         (["--goal-gain", "inf"], "NavConfig.goal_gain"),
         (["--goal-clearance", "-1"], "NavConfig.goal_clearance"),
+        (["--reactive-range", "-1"], "--reactive-range must be >= 0 m"),
+        (["--reactive-range", "nan"], "--reactive-range must be >= 0 m"),
         (["--max-plan-points", "0"], "NavConfig.max_plan_points"),
         (["--goal-timeout", "-1"], "--goal-timeout"),
         (["--silence-timeout", "0"], "--silence-timeout"),

@@ -601,3 +601,48 @@ def test_laser_fresh_covers_the_sonar_within_its_age_and_a_bounded_clock_step():
     assert not laser_fresh(1.36, 1.0, 0.35)  # stale
     assert laser_fresh(1.0, 1.0 + NAV_MAX_CLOCK_STEP, 0.35)  # a scan stamped ahead, within a step
     assert not laser_fresh(1.0, 1.1 + NAV_MAX_CLOCK_STEP, 0.35)
+
+
+def _length(action) -> float:
+    return math.hypot(action.x, action.y)
+
+
+def test_a_slowing_reactive_layer_weighs_more_only_with_an_obstacle_in_range():
+    cfg = NavConfig()
+    ad = NavigationAdapter(config=cfg, start_pose=(0.0, 0.0, 0.0))
+    cruising = (0.3, 1.2, 0.3, 1.0)
+    stopping = (0.0, 1.2, 0.3, 1.0)
+    # no range data (near absent): the slowdown counts, 1 + urgency times the cruising length
+    assert _length(ad.default_action(stopping)) == pytest.approx(
+        (1 + cfg.reactive_urgency) * _length(ad.default_action(cruising))
+    )
+    # a point within reactive_range: the same
+    inside = _length(ad.default_action((*stopping, 0.5)))
+    assert inside == pytest.approx((1 + cfg.reactive_urgency) * cfg.reactive_gain)
+    # nothing within range: a wander turn; no urgency, and the inverse square of the distance
+    assert cfg.reactive_range is not None
+    far = 2.0 * cfg.reactive_range
+    assert _length(ad.default_action((*stopping, far))) == pytest.approx(cfg.reactive_gain / 4)
+    assert _length(ad.default_action((*cruising, far))) == pytest.approx(cfg.reactive_gain / 4)
+    assert _length(ad.default_action((*stopping, math.inf))) == 0.0
+    # the direction is the reactive layer's, whatever the length
+    a = ad.default_action((*stopping, far))
+    assert math.atan2(a.y, a.x) == pytest.approx(1.2 * cfg.reactive_horizon)
+    # reactive_range None keeps the slowdown everywhere
+    off = NavigationAdapter(config=NavConfig(reactive_range=None), start_pose=(0.0, 0.0, 0.0))
+    assert _length(off.default_action((*stopping, far))) == pytest.approx(inside)
+
+
+def test_the_navigator_passes_the_nearest_range_point_to_the_reactive_weight():
+    def turn_of(points: np.ndarray) -> float:
+        nav = NavigationRadic(config=NavConfig(), geometry=GEOM, start_pose=(0.0, 0.0, 0.0))
+        nav.on_encoders(0.0, 0, 0)
+        nav.submit_plan(t=0.0, plan_id=1, points=((3.0, 0.0),), speed=0.2)
+        nav.on_ranges(0.0, "laser", points)
+        nav.on_reactive(t=0.0, v=0.3, w=0.0)  # v_ref
+        _, w, _ = nav.on_reactive(t=0.05, v=0.0, w=1.2)  # the reactive layer stops and turns
+        return w
+
+    side = np.array([[0.0, -0.55]])  # a point 0.55 m to the right: within reactive_range
+    far = np.array([[0.0, -2.5]])
+    assert turn_of(side) > 2.0 * turn_of(far) > 0.0

@@ -24,6 +24,7 @@ from protocol.messages import (
     Scan,
     Sonar,
 )
+from radic.navigation import NavConfig
 from radic.node import RadicNode, build_parser, configure, main, node_spec
 
 R = "r1"
@@ -242,6 +243,15 @@ def test_range_guard_flags():
     kw = configure(build_parser().parse_args(["--no-range-guard", "--goal-clearance", "0"]))
     assert not kw["nav_config"].range_guard and kw["nav_config"].goal_clearance == 0.0
     assert configure(build_parser().parse_args([]))["nav_config"].range_guard
+
+
+def test_reactive_range_flag_sets_the_range_and_0_turns_it_off():
+    def cfg(*argv):
+        return configure(build_parser().parse_args(list(argv)))["nav_config"]
+
+    assert cfg().reactive_range == NavConfig().reactive_range is not None
+    assert cfg("--reactive-range", "1.5").reactive_range == 1.5
+    assert cfg("--reactive-range", "0").reactive_range is None
 
 
 def test_bad_process_settings_are_rejected_naming_the_flag():
