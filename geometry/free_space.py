@@ -112,13 +112,23 @@ class FreeSpace:
     :func:`arc_free_distance`. ``points`` must not be changed afterwards.
     """
 
-    __slots__ = ("_forward", "_reach", "half_width", "points")
+    __slots__ = ("_forward", "_nearest", "_reach", "half_width", "points")
 
     def __init__(self, points: np.ndarray, *, half_width: float) -> None:
         self.points = _as_points(points)
         self.half_width = half_width
         self._forward: float | None = None
+        self._nearest: float | None = None
         self._reach: dict[float, np.ndarray] = {}
+
+    def nearest(self) -> float:
+        """The distance [m] of the point nearest the origin (inf without points)."""
+        d = self._nearest
+        if d is None:
+            p = self.points
+            d2 = np.einsum("ij,ij->i", p, p)
+            d = self._nearest = math.sqrt(float(d2.min())) if d2.size else math.inf
+        return d
 
     def forward(self) -> float:
         """:func:`forward_free_distance` of the points [m]."""

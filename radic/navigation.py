@@ -1603,11 +1603,9 @@ class NavigationRadic:
         if pts is None:
             r_out: tuple[float, ...] = (v, w, self._v_r_max, 1.0)
         else:
+            space = _space(pts, self.config, space)
             q = free_ratio(pts, self.config, self._goal_ahead(), space=space)
-            near = (
-                math.sqrt(float(np.min(np.einsum("ij,ij->i", pts, pts)))) if len(pts) else math.inf
-            )
-            r_out = (v, w, self._v_r_max, q, near)
+            r_out = (v, w, self._v_r_max, q, space.nearest())
         action = self.core.update(r_out, sense, d_goals, self.strategy)
         self.updates += 1
         if self.keep_vectors:

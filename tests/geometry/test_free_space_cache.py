@@ -25,3 +25,13 @@ def test_free_space_matches_the_functions_exactly(seed):
 def test_free_space_accepts_what_the_functions_accept():
     assert FreeSpace([1.0, 0.0], half_width=0.3).forward() == pytest.approx(0.7)
     assert FreeSpace(np.zeros((0, 2)), half_width=0.3).arc(curvature=1.0, horizon=1.0) == 1.0
+
+
+def test_nearest_is_the_smallest_distance_from_the_origin():
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-2.0, 2.0, size=(50, 2))
+    space = FreeSpace(pts, half_width=0.34)
+    assert space.nearest() == pytest.approx(float(np.hypot(pts[:, 0], pts[:, 1]).min()))
+    assert space.nearest() == space.nearest()  # cached, same answer
+    assert FreeSpace([[3.0, -4.0]], half_width=0.3).nearest() == pytest.approx(5.0)
+    assert FreeSpace(np.zeros((0, 2)), half_width=0.3).nearest() == float("inf")
