@@ -40,7 +40,7 @@ from typing import Any
 
 from experiments import worlds
 from experiments.conditions import Condition
-from experiments.metrics import median_and_range
+from experiments.metrics import COMMON_GOAL_M, median_and_range, time_to_region
 from experiments.runner import Progress, RunSpec, run_one
 
 Record = dict[str, Any]
@@ -69,11 +69,6 @@ NAVIGATION_COMPONENTS = {
 
 WORST = 5
 """Worlds in ``clutter_worst.png``."""
-
-COMMON_GOAL_M = 0.5
-"""Radius [m] of the goal region both systems' times are also measured to: the navigators
-stop at different tolerances (RADIC's task epsilon, 0.15 m; the baseline's goal_size,
-0.4 m), so their times to stop compare different distances; this one does not."""
 
 ARRIVE_SLACK_M = 0.1
 """Slack [m] beyond the navigator's tolerance for "arrived": a navigator that stopped
@@ -246,11 +241,7 @@ def goal_time(record: Record, radius: float = COMMON_GOAL_M) -> float:
     traj, t0 = record.get("trajectory"), record.get("t_motion")
     if goal is None or not traj or not isinstance(t0, int | float):
         return math.nan
-    gx, gy = float(goal[0]), float(goal[1])
-    for row in traj:
-        if math.hypot(float(row[1]) - gx, float(row[2]) - gy) <= radius:
-            return max(0.0, float(row[0]) - float(t0))
-    return math.nan
+    return time_to_region(traj, float(t0), (float(goal[0]), float(goal[1])), radius)
 
 
 def goal_time_ratio(runs: dict[str, Record]) -> float:

@@ -106,6 +106,24 @@ def cpu_series(samples: Sequence[tuple[float, float]]) -> list[tuple[float, floa
     return out
 
 
+COMMON_GOAL_M = 0.5
+"""Radius [m] of the goal region both navigators' times are also measured to: they stop at
+different tolerances (RADIC at the task's epsilon, 0.15 m; the CARMEN-style baseline at its
+goal_size, 0.4 m), so their times to stop compare different distances; this one does not."""
+
+
+def time_to_region(
+    trajectory: Sequence[Sequence[float]], t_motion: float, goal: Point, radius: float
+) -> float:
+    """Sim time [s] from ``t_motion`` until the first ``trajectory`` row (t [s], x, y [m],
+    ...) within ``radius`` [m] of ``goal``; NaN if none is."""
+    gx, gy = float(goal[0]), float(goal[1])
+    for row in trajectory:
+        if math.hypot(float(row[1]) - gx, float(row[2]) - gy) <= radius:
+            return max(0.0, float(row[0]) - float(t_motion))
+    return math.nan
+
+
 def end_point_error(xy: Sequence[Point] | np.ndarray, goal: Point) -> float:
     """Distance [m] from the trajectory's last point to ``goal``."""
     pts = np.asarray(xy, dtype=float).reshape(-1, 2)

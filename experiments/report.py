@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from experiments import paper
-from experiments.metrics import median_and_range
+from experiments.metrics import COMMON_GOAL_M, median_and_range, time_to_region
 
 Record = dict[str, Any]
 
@@ -36,6 +36,18 @@ def _stat(runs: list[Record], key: str) -> list[float]:
 def _cpu(runs: list[Record], system: str) -> list[float]:
     comp = "baseline" if system == "baseline" else "radic"
     return [float(r["summary"].get("cpu_percent", {}).get(comp, math.nan)) for r in runs]
+
+
+def _region_times(runs: list[Record]) -> list[float]:
+    """Each run's :func:`experiments.metrics.time_to_region` to its plan's last point."""
+    out = []
+    for r in runs:
+        pts = (r.get("plan") or {}).get("points") or []
+        traj, t0 = r.get("trajectory") or [], r.get("t_motion")
+        if pts and traj and isinstance(t0, int | float):
+            goal = (float(pts[-1][0]), float(pts[-1][1]))
+            out.append(time_to_region(traj, float(t0), goal, COMMON_GOAL_M))
+    return [t for t in out if math.isfinite(t)]
 
 
 def _cte(runs: list[Record]) -> str:
@@ -91,15 +103,18 @@ def table2_markdown(records: list[Record]) -> str:
 
 
 def comparison_markdown(records: list[Record], table: str) -> str:
-    """Our Table 3 or 4 beside the paper's: distance, time and CPU (with the paper's), then
-    cross-track, end-point and localization error, contacts and plan points, for RADIC and the
-    baseline."""
+    """Our Table 3 or 4 beside the paper's: distance, time and CPU (with the paper's), the time
+    to first come within :data:`~experiments.metrics.COMMON_GOAL_M` of the last plan point
+    (in truth, from the first motion: one tolerance for both navigators, where the time runs
+    until each stops at its own), then cross-track, end-point and localization error,
+    contacts and plan points, for RADIC and the baseline."""
     source = paper.TABLE3 if table == "table3" else paper.TABLE4
     lines = [
-        "| run | speed (m/s) | system | dist (m) | paper | time (s) | paper | %CPU | paper "
+        "| run | speed (m/s) | system | dist (m) | paper | time (s) | paper "
+        f"| time to {COMMON_GOAL_M:g} m (s) | %CPU | paper "
         "| RMS / max cross-track (m) | end error (m) | loc. error (m) | contacts | reached (truth) "
         "| skipped | ok |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for runs in _group([r for r in records if r["table"] == table]).values():
         r0 = runs[0]
@@ -113,7 +128,7 @@ def comparison_markdown(records: list[Record], table: str) -> str:
         lines.append(
             f"| {r0['scenario']} | {r0['speed']:.2f} | {name} "
             f"| {_cell(_stat(runs, 'distance_m'))} | {pd} "
-            f"| {_cell(_stat(runs, 'sim_time_s'), 1)} | {pt} "
+            f"| {_cell(_stat(runs, 'sim_time_s'), 1)} | {pt} | {_cell(_region_times(runs), 1)} "
             f"| {_cell(_cpu(runs, r0['system']), 1)} | {pc} "
             f"| {_cte(runs)} | {_cell(_stat(runs, 'end_error_m'), 3)} "
             f"| {_cell(_stat(runs, 'loc_error_m'), 3)} | {_cell(_stat(runs, 'contacts'), 0)} "

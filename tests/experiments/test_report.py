@@ -82,3 +82,19 @@ def test_reached_shows_the_ground_truth_count_beside_the_navigators() -> None:
     ]
     (row,) = _rows(report.table2_markdown(runs))
     assert row["reached (truth)"] == "4/4 (3), 4/4 (4)"
+
+
+def test_comparison_tables_give_the_time_to_a_common_goal_region() -> None:
+    def run(seed: int, t_near: float) -> dict[str, Any]:
+        rec = _run("table4", "tangent", "radic", seed)
+        rec["plan"] = {"points": [[1.0, 0.0], [3.0, 0.0]]}
+        rec["t_motion"] = 0.5
+        # 0.6 m short of the goal until t_near, then 0.45 m short
+        rec["trajectory"] = [[0.0, 0.0, 0.0, 0.0], [t_near - 1.0, 2.4, 0.0, 0.0]]
+        rec["trajectory"] += [[t_near, 2.55, 0.0, 0.0], [t_near + 1.0, 2.9, 0.0, 0.0]]
+        return rec
+
+    no_path = _run("table4", "tangent", "radic", 3)  # no trajectory: no cell of its own
+    (row,) = _rows(report.comparison_markdown([run(1, 10.5), run(2, 12.5), no_path], "table4"))
+    assert row["time to 0.5 m (s)"] == "11.0 [10.0–12.0]"  # from t_motion 0.5 s
+    assert row["time (s)"] == "17.0"
