@@ -62,7 +62,7 @@ alone: rho does not count and L_r falls off as (reactive_range / d)^2, d [m] the
 nearest range point's distance (the inverse square of §4.1 continued), so wandering
 in the open bends the path little (measured on the clutter worlds: with the weight of
 1-3 there, each wander turn swung the heading by 10-15 degrees and the robot turned
-2-4x as much in total as the baseline). Why the free distance and not v_r alone: RADIC
+3-6x as much in total as the baseline). Why the free distance and not v_r alone: RADIC
 sees (v, w) only, and the schema layer sends the same (0, ±w_max) when it brakes for
 an obstacle and when it turns on the spot towards a wander heading behind it;
 measured, weighting by rho alone (or by a persistence filter on it) makes the robot
