@@ -352,14 +352,15 @@ def summary_table(records: list[Record]) -> str:
 def ratio_line(records: list[Record]) -> str:
     """The median time ratio RADIC / baseline over the worlds where both arrived."""
     groups = by_world(records)
-    both = [
-        time_ratio(g)
+    there = [
+        g
         for g in groups.values()
         if "radic" in g
         and "baseline" in g
         and arrived(g["radic"]["summary"])
         and arrived(g["baseline"]["summary"])
     ]
+    both = [time_ratio(g) for g in there]
     if not any("radic" in g and "baseline" in g for g in groups.values()):
         return "Time ratio RADIC / baseline: n/a (one system only)."
     both_ok = sum(
@@ -370,15 +371,7 @@ def ratio_line(records: list[Record]) -> str:
         and success(g["radic"]["summary"])
         and success(g["baseline"]["summary"])
     )
-    region = [
-        goal_time_ratio(g)
-        for g in groups.values()
-        if "radic" in g
-        and "baseline" in g
-        and arrived(g["radic"]["summary"])
-        and arrived(g["baseline"]["summary"])
-    ]
-    region = [r for r in region if math.isfinite(r)]
+    region = [r for r in map(goal_time_ratio, there) if math.isfinite(r)]
     return (
         f"Median time ratio RADIC / baseline: {_f(_median(both))} over the {len(both)} "
         f"world(s) where both arrived (max {_f(_max(both))}); both succeeded in {both_ok}. "
