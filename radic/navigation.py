@@ -228,6 +228,7 @@ _UNITS = {
     "epsilon": "m",
     "speed": "m/s",
     "reactive_horizon": "s",
+    "reactive_range": "m",
     "heading_gain": "1/s",
     "max_turn_rate": "rad/s",
     "turn_in_place_angle": "rad",
@@ -400,6 +401,11 @@ class NavConfig:
             self.goal_timeout is None or self.goal_timeout > 0,
             "goal_timeout",
             "must be greater than 0 s, or None (no timeout)",
+        )
+        self._check(
+            self.reactive_range is None or self.reactive_range > 0,
+            "reactive_range",
+            "must be greater than 0 m, or None (the reactive vector never falls off)",
         )
         self._check(
             self.stall_time is None or self.stall_time > 0,

@@ -38,6 +38,8 @@ REJECTED = [
     ({"goal_gain": 1e300}, "goal_gain"),
     ({"reactive_gain": 1e308}, "reactive_gain"),
     ({"reactive_urgency": NAV_MAX_GAIN * 2}, "reactive_urgency"),
+    ({"reactive_range": 0.0}, "reactive_range"),  # the reactive vector would vanish
+    ({"reactive_range": -1.0}, "reactive_range"),
     ({"avoid_past_gain": 1e300}, "avoid_past_gain"),
     # avoid-past
     ({"avoid_past_decay": -1.0}, "avoid_past_decay"),
