@@ -17,13 +17,15 @@ from protocol import keys  # noqa: E402
 from protocol.bus import DropOldest, Fifo, Latest  # noqa: E402
 from protocol.messages import CmdVel, Encoders, Message, Plan, Scan, Sonar  # noqa: E402
 from protocol.node import Input, NodeSpec, Out, Output  # noqa: E402
+from radic.node import SENSOR_DEFER  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from passthrough_mediator import mediator_main  # noqa: E402
 
 
 def node_spec(robot: str) -> NodeSpec:
-    """RADIC's inputs, each decoded; reactive commands forwarded, the rest dropped."""
+    """RADIC's inputs, each decoded (the sensors deferred, as RADIC's); reactive commands
+    forwarded, the rest dropped."""
     k_cmd = keys.cmd_vel(robot)
 
     def forward(cmd: CmdVel) -> Out:
@@ -37,10 +39,10 @@ def node_spec(robot: str) -> NodeSpec:
         robot=robot,
         inputs=[
             Input(keys.reactive_cmd_vel(robot), CmdVel, forward, DropOldest(64)),
-            Input(keys.encoders(robot), Encoders, ignore, DropOldest(64)),
+            Input(keys.encoders(robot), Encoders, ignore, DropOldest(64), defer=SENSOR_DEFER),
             Input(keys.plan(robot), Plan, ignore, Fifo()),
-            Input(keys.scan(robot), Scan, ignore, Latest()),
-            Input(keys.sonar(robot), Sonar, ignore, Latest()),
+            Input(keys.scan(robot), Scan, ignore, Latest(), defer=SENSOR_DEFER),
+            Input(keys.sonar(robot), Sonar, ignore, Latest(), defer=SENSOR_DEFER),
         ],
         outputs=[Output(k_cmd, CmdVel)],
         safe=lambda t: [(k_cmd, CmdVel(t=t, v=0.0, w=0.0))],

@@ -37,7 +37,14 @@ needs no locks. They run on whichever thread holds the node's dispatch lock:
   This saves a thread hand-off per sample, but zenoh delivers one subscription's samples
   on one thread, so a slow handler then delays the next sample instead of letting the
   policy skip it: only for nodes whose handlers are short.
-* *Queryables* are answered on zenoh's thread, under the same lock.
+* A *deferred* input (``Input(..., defer=N)``) only queues its sample: it is handled in
+  the next drain that something else starts (a sample of an undeferred input, a query, a
+  timer, shutdown) or when N of its samples wait. On a shared machine the first code a
+  woken thread runs is several times slower than the same code run warm (its caches are
+  cold), so handling a simulator tick's sensor readings in the same drain as the command
+  that follows them costs less than a wake-up for each.
+* *Queryables* are answered on zenoh's thread, under the same lock, after the deferred
+  samples waiting.
 * *Timers* (wall-clock periodic work, only the simulator's stepping) and *sim-time
   periodic work* run under the lock too: timers from the event loop, sim-time work right
   after the input whose stamp made it due.
@@ -135,6 +142,17 @@ class Input(Generic[M]):
     is asked (under the lock, like a handler) before a sample is decoded: while it returns
     False the node has no use for the input, and its samples are counted as ``skipped``
     without being decoded (RADIC's sonar while the laser is fresh).
+
+    ``defer`` (a count, 0 = off) lets samples wait: a sample of a deferred input is queued
+    but does not by itself start a drain until ``defer`` samples of that input wait. The
+    waiting samples are handled, in arrival order and under the input's policy, before
+    anything else the node does next: the next sample of an input that is not deferred, a
+    query, a timer, or shutdown. For sensor inputs whose state only a later input's handler
+    uses (RADIC's encoders and ranges, used by the reactive command that follows): the
+    burst is then handled in one go, on warm caches, instead of one wake-up per sample
+    (see the threading model). Side outputs of a deferred handler (a status, a watchdog
+    stop) go out up to ``defer - 1`` of the input's periods later while nothing else
+    arrives.
     """
 
     key: str
@@ -144,6 +162,13 @@ class Input(Generic[M]):
     on_invalid: Callable[[str, ProtocolError], Out] | None = None
     on_loop: bool = False
     wanted: Callable[[], bool] | None = None
+    defer: int = 0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.defer, int) or self.defer < 0:
+            raise ValueError(f"Input {self.key}: defer must be a count >= 0, got {self.defer!r}")
+        if self.defer and self.on_loop:
+            raise ValueError(f"Input {self.key}: a loop input cannot be deferred")
 
 
 @dataclass(frozen=True)
@@ -242,14 +267,27 @@ class NodeSpec:
 class _Slot:
     """Runtime state of one inline input."""
 
-    __slots__ = ("inp", "limit", "seq", "latest", "received", "dropped", "invalid", "skipped")
+    __slots__ = (
+        "inp",
+        "limit",
+        "defer",
+        "seq",
+        "latest",
+        "taken",
+        "received",
+        "dropped",
+        "invalid",
+        "skipped",
+    )
 
     def __init__(self, inp: Input[Any]) -> None:
         self.inp = inp
         policy = inp.policy
         self.limit = policy.limit()
+        self.defer = inp.defer
         self.seq = itertools.count(1)
         self.latest = 0  # the newest sample's sequence number
+        self.taken = 0  # the sequence number of the last sample taken off the queue
         self.received = 0
         self.dropped = 0
         self.invalid = 0
@@ -293,6 +331,8 @@ class Runner:
         # thread is woken only when it sleeps: a burst costs one wake-up.
         seq = slot.latest = next(slot.seq)
         self._pending.append((slot, seq, key, payload))
+        if seq - slot.taken < slot.defer:
+            return  # it waits for the next undeferred sample (or for defer of its own)
         if self._thread is None:
             self._drain_here()
         elif self._sleeping:
@@ -312,6 +352,7 @@ class Runner:
         pending = self._pending
         while pending:
             slot, seq, key, payload = pending.popleft()
+            slot.taken = seq
             if slot.limit is not None and slot.latest - seq >= slot.limit:
                 slot.dropped += 1
                 continue
@@ -435,6 +476,7 @@ class Runner:
     def _locked(self, fn: Callable[..., Any]) -> Callable[..., Any]:
         def call(*args: Any) -> Any:
             with self._lock:
+                self._drain_pending()  # deferred samples first: the reply reflects them
                 return fn(*args)
 
         return call
@@ -485,6 +527,7 @@ class Runner:
     async def _timer(self, timer: Timer) -> None:
         while True:
             with self._lock:
+                self._drain_pending()
                 try:
                     outs, next_at = timer.handler(time.monotonic())
                     if outs:
@@ -534,6 +577,11 @@ class Runner:
             if self._thread is not None:
                 # Bounded: a handler is short by contract; a stuck one must not hang exit.
                 await asyncio.get_running_loop().run_in_executor(None, self._thread.join, 1.0)
+            if self._pending and self._lock.acquire(timeout=1.0):
+                try:  # what was accepted is handled (deferred samples), not lost
+                    self._drain_pending()
+                finally:
+                    self._lock.release()
             for task in tasks:
                 task.cancel()
             for task in tasks:

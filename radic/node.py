@@ -985,6 +985,11 @@ def checkpoint_path(flag: str | None, robot: str) -> Path | None:
 # --- process -------------------------------------------------------------------------
 
 
+SENSOR_DEFER = 2
+"""Samples of one sensor input that may wait for the next reactive command (see
+:class:`protocol.node.Input`): 2 keeps at most one reading waiting."""
+
+
 def node_spec(node: RadicNode) -> NodeSpec:
     """The mediator as data: what it reads, writes and serves, and its safe output (a stop)."""
     r = node.robot
@@ -1028,11 +1033,22 @@ def node_spec(node: RadicNode) -> NodeSpec:
             # F3, one command out per command in: a bounded window rather than latest-only,
             # so a momentary stall delays commands instead of skipping them (drops counted).
             Input(keys.reactive_cmd_vel(r), CmdVel, node.on_reactive, DropOldest(64)),
-            Input(keys.encoders(r), Encoders, node.on_encoders, DropOldest(64)),
+            # The sensors are deferred (protocol.node): a tick's readings are handled with
+            # the reactive command that follows them, in one drain, or at the latest when a
+            # second reading of the same sensor comes in (the silence watchdog then stops
+            # one encoder period later).
+            Input(keys.encoders(r), Encoders, node.on_encoders, DropOldest(64), defer=SENSOR_DEFER),
             Input(keys.plan(r), Plan, node.on_plan, Fifo(), on_invalid=node.on_bad_plan),
-            Input(keys.scan(r), Scan, node.on_scan, Latest()),
+            Input(keys.scan(r), Scan, node.on_scan, Latest(), defer=SENSOR_DEFER),
             # the sonar is undecoded while the laser is fresh (the runner counts it skipped)
-            Input(keys.sonar(r), Sonar, node.on_sonar, Latest(), wanted=node.wants_sonar),
+            Input(
+                keys.sonar(r),
+                Sonar,
+                node.on_sonar,
+                Latest(),
+                wanted=node.wants_sonar,
+                defer=SENSOR_DEFER,
+            ),
             *(
                 [Input(node.k_localizer, Pose, node.on_localizer, Latest())]
                 if node.localizer

@@ -362,3 +362,80 @@ async def test_the_policy_skips_what_newer_samples_superseded_while_a_handler_ra
         r.probe.publish(k, CmdVel(t=0.0, v=0.0, w=0.0))
     assert seen == handled
     assert r.runner.stats()[k]["dropped"] == 4 - len(handled)
+
+
+class Recorder:
+    """Records the order in which its inputs are handled."""
+
+    def __init__(self) -> None:
+        self.order: list[tuple[str, float]] = []
+
+    def on_enc(self, msg: Encoders) -> Out:
+        self.order.append(("enc", msg.t))
+        return []
+
+    def on_cmd(self, msg: CmdVel) -> Out:
+        self.order.append(("cmd", msg.t))
+        return [(keys.cmd_vel(R), msg)]
+
+    def pose(self, _payload: bytes | None) -> Pose:
+        self.order.append(("query", 0.0))
+        return Pose(t=0.0, x=0.0, y=0.0, theta=0.0)
+
+
+def deferred_spec(node: Recorder, defer: int = 3) -> NodeSpec:
+    return NodeSpec(
+        name="deferred",
+        robot=R,
+        inputs=[
+            Input(keys.encoders(R), Encoders, node.on_enc, DropOldest(64), defer=defer),
+            Input(keys.reactive_cmd_vel(R), CmdVel, node.on_cmd),
+        ],
+        outputs=[Output(keys.cmd_vel(R), CmdVel)],
+        queryables=[Queryable(keys.pose(R), Pose, node.pose)],
+        inline=True,
+    )
+
+
+def _enc(t: float) -> Encoders:
+    return Encoders(t=t, left=0, right=0)
+
+
+async def test_deferred_samples_wait_for_the_next_undeferred_one_and_keep_their_order():
+    node = Recorder()
+    async with Running(deferred_spec(node)) as r:
+        r.probe.publish(keys.encoders(R), _enc(0.1))
+        r.probe.publish(keys.encoders(R), _enc(0.2))
+        assert node.order == []  # two of three waiting: nothing handled yet
+        r.probe.publish(keys.reactive_cmd_vel(R), CmdVel(t=0.25, v=0.1, w=0.0))
+        assert node.order == [("enc", 0.1), ("enc", 0.2), ("cmd", 0.25)]
+        # at the limit they go on their own: the third waiting sample starts a drain
+        for t in (0.3, 0.4, 0.5):
+            r.probe.publish(keys.encoders(R), _enc(t))
+        assert node.order[3:] == [("enc", 0.3), ("enc", 0.4), ("enc", 0.5)]
+        # a query takes the waiting samples first, so its reply reflects them
+        r.probe.publish(keys.encoders(R), _enc(0.6))
+        assert await r.probe.request(keys.pose(R), Pose) is not None
+        assert node.order[6:] == [("enc", 0.6), ("query", 0.0)]
+        r.probe.publish(keys.encoders(R), _enc(0.7))
+    # shutdown handles what was accepted: nothing is lost
+    assert node.order[-1] == ("enc", 0.7)
+    assert r.runner.stats()[keys.encoders(R)]["received"] == 7
+
+
+async def test_without_defer_every_sample_is_handled_at_once():
+    node = Recorder()
+    async with Running(deferred_spec(node, defer=0)) as r:
+        r.probe.publish(keys.encoders(R), _enc(0.1))
+        assert node.order == [("enc", 0.1)]
+
+
+def test_defer_must_be_a_count():
+    with pytest.raises(ValueError, match="defer"):
+        Input(keys.encoders(R), Encoders, Recorder().on_enc, defer=-1)
+
+    async def handler(msg, bus) -> Out:
+        return []
+
+    with pytest.raises(ValueError, match="deferred"):
+        Input(keys.goal(R), Goal, handler, on_loop=True, defer=2)

@@ -63,6 +63,11 @@ class Harness:
         self.world.publish(key, msg)
         await self.settle()
 
+    async def flush(self):
+        """Have the sensor readings that wait for the next reactive command handled now:
+        a pose query takes them first (the sensor inputs are deferred)."""
+        assert await self.world.request(keys.pose(R), Pose) is not None
+
     def drain(self, sub):
         out = []
         while (m := sub.get_nowait()) is not None:
@@ -161,6 +166,8 @@ async def test_stop_when_reactive_layer_is_silent():
 async def test_field_detector_publishes_when_configured():
     async with Harness(["--start", "0,0,0", "--field", "3,4,1.0", "--field-falloff", "0.1"]) as h:
         await h.send(keys.encoders(R), Encoders(t=0.0, left=0, right=0))
+        assert h.drain(h.field) == []  # deferred: waits for a command, a query or another
+        await h.flush()
         (f,) = h.drain(h.field)
         assert f.distance == pytest.approx(5.0) and f.strength == pytest.approx(0.5)
 
@@ -280,10 +287,13 @@ def test_bad_process_settings_are_rejected_naming_the_flag():
 async def test_compass_only_while_someone_listens():
     async with Harness(["--start", "0,0,0"]) as h:
         await h.send(keys.encoders(R), Encoders(t=0.0, left=0, right=0))
+        await h.flush()
         assert len(h.drain(h.compass)) == 1
         h.compass.close()
         before = len(h.radic_bus.published)
         await h.send(keys.encoders(R), Encoders(t=0.2, left=0, right=0))
+        await h.flush()
+        assert h.node.nav.odom.pose.t == pytest.approx(0.2)  # handled, and no compass
         sent = [k for k, _ in h.radic_bus.published[before:]]
         assert keys.compass(R) not in sent
 
@@ -306,19 +316,23 @@ async def test_a_fresh_laser_replaces_the_sonar_and_a_stale_one_falls_back_to_it
     async with Harness(["--start", "0,0,0"]) as h:
         age = h.node.nav.config.guard_max_age
         await h.send(keys.sonar(R), sonar)
+        await h.flush()
         assert h.node.nav._ranges["sonar"][0] == 0.1
         await h.send(keys.scan(R), scan)
         await h.send(keys.sonar(R), replace(sonar, t=0.3))
+        await h.flush()
         assert h.node.nav._ranges["sonar"][0] == 0.1  # laser fresh: sonar not processed
         assert h.node.sonar_skipped == 1
         late = 0.2 + age + 0.1
         # RADIC's clock moves with the encoders (as in any run): by it the laser is stale
         await h.send(keys.encoders(R), Encoders(t=late, left=0, right=0))
         await h.send(keys.sonar(R), replace(sonar, t=late))  # laser stale: sonar again
+        await h.flush()
         assert h.node.nav._ranges["sonar"][0] == pytest.approx(late)
         await h.send(keys.scan(R), replace(scan, t=late + 0.05))
         await h.send(keys.encoders(R), Encoders(t=late + 0.1, left=0, right=0))
         await h.send(keys.sonar(R), replace(sonar, t=late + 0.1))
+        await h.flush()
         assert h.node.nav._ranges["sonar"][0] == pytest.approx(late)  # laser back
         assert h.node.sonar_skipped == 2
 
