@@ -1,8 +1,11 @@
-"""The reactive layer's process: sensor readings in, one motor command per reading out.
+"""The reactive layer's process: sensor readings in, motor commands out.
 
 Reads ``robot/<id>/sonar`` and/or ``robot/<id>/scan`` (Latest: a late reading is worth
-nothing) and publishes one ``CmdVel`` on ``keys.cmd_vel(robot)`` per reading, stamped with
-that reading's ``t``. It knows nothing of plans or RADIC: in hybrid mode the launcher
+nothing) and publishes one ``CmdVel`` on ``keys.cmd_vel(robot)`` per laser scan, stamped
+with that reading's ``t``, and one per sonar reading when the laser is not used or has been
+silent for more than ``percept_max_age`` (while it is fresh, a sonar reading is fused into
+the next scan's command: see :meth:`ReactiveLayer.commands_on`; ``--sonar-commands`` sends
+one per reading). It knows nothing of plans or RADIC: in hybrid mode the launcher
 passes ``--remap cmd_vel=reactive/cmd_vel`` (handled by the bus, see ``protocol.node``)
 and RADIC intercepts the commands (I1).
 
@@ -56,10 +59,16 @@ class ReactiveNode:
         self.layer = ReactiveLayer(config=config, rng=np.random.default_rng(seed))
         self.k_cmd = keys.cmd_vel(robot)
         self.commands = 0
+        self.fused = 0  # sonar readings fused into the laser's next command
 
     def on_reading(self, msg: Sonar | Scan) -> Out:
-        """One sonar cycle or laser scan -> one CmdVel stamped with the reading's time."""
+        """One sonar cycle or laser scan -> a CmdVel stamped with the reading's time, or
+        nothing for a sonar reading fused into the next scan's command."""
         if not self.layer.accepts(msg):
+            return []
+        if not self.layer.commands_on(msg):
+            self.layer.observe(msg)
+            self.fused += 1
             return []
         v, w = self.layer.step(msg)
         self.commands += 1
@@ -184,7 +193,11 @@ def node_spec(node: ReactiveNode) -> NodeSpec:
         outputs=[Output(node.k_cmd, CmdVel)],
         safe=node.stop,
         start=start,
-        stop=lambda: log.info("stopping after %d commands", node.commands),
+        stop=lambda: log.info(
+            "stopping after %d commands (%d sonar readings fused into the laser's)",
+            node.commands,
+            node.fused,
+        ),
     )
 
 

@@ -90,6 +90,9 @@ lateral_clearance     0.08     extra half-width of the corridor checked ahead [m
 sonar_cone_samples    3        points per sonar echo across its cone [-]
 percept_max_age       0.35     how long one sensor's percept is fused with another's [s]
 use_sonar, use_laser  true     which sensors feed the perceptual schemas
+sonar_commands        false    with the laser also used, whether a sonar reading sends a
+                               command of its own while the laser's latest is fresh
+                               (false: it is fused into the laser's next command)
 ====================  =======  ====================================================
 """
 
@@ -143,6 +146,8 @@ PARAM_HELP: dict[str, str] = {
     "percept_max_age": "how long one sensor's percept is fused with another's [s]",
     "use_sonar": "use the sonar ring",
     "use_laser": "use the laser",
+    "sonar_commands": "with the laser also used and fresh, a sonar reading also sends a "
+    "command (else it is fused into the laser's next one)",
 }
 """One line per ReactiveConfig field: meaning and unit (CLI help)."""
 
@@ -200,6 +205,7 @@ class ReactiveConfig:
     percept_max_age: float = 0.35
     use_sonar: bool = True
     use_laser: bool = True
+    sonar_commands: bool = False
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -420,7 +426,8 @@ def vector_to_command(
 
 
 class ReactiveLayer:
-    """The reactive layer: ``step(reading) -> (v, w)``, one command per sensor update.
+    """The reactive layer: ``step(reading) -> (v, w)``, a command per sensor update (see
+    :meth:`commands_on` for the readings only fused, with :meth:`observe`).
 
     ``reading`` is a sonar cycle (``SonarLike``) or a laser scan (``ScanLike``), e.g. the
     ``protocol.messages`` types. Readings from the other sensor are fused while younger
@@ -459,6 +466,31 @@ class ReactiveLayer:
         """True if this layer is configured to use the reading's sensor."""
         kind = self.kind_of(reading)
         return self.config.use_sonar if kind == "sonar" else self.config.use_laser
+
+    def commands_on(self, reading: Any) -> bool:
+        """Whether ``reading`` should be answered with a command (:meth:`step`) rather
+        than only fused (:meth:`observe`). With both sensors used, a sonar reading is only
+        fused while the laser's latest reading is fresh (stamped at most
+        ``percept_max_age`` before it): the simulator sends a tick's sonar and scan
+        together, and a command per reading would send two per tick, the first superseded
+        at once by the second, which sees both. With the laser silent for longer every
+        sonar reading commands again. ``sonar_commands`` restores a command per reading."""
+        c = self.config
+        if c.sonar_commands or not (c.use_laser and c.use_sonar):
+            return True
+        if self.kind_of(reading) != "sonar":
+            return True
+        last = self._percepts.get("laser")
+        return last is None or not 0.0 <= float(reading.t) - last[0] <= c.percept_max_age
+
+    def observe(self, reading: Any) -> None:
+        """Take a reading's percept for the next :meth:`step` to fuse, without a command."""
+        c = self.config
+        if self.kind_of(reading) == "sonar":
+            pts = sonar_points(reading, cone_samples=c.sonar_cone_samples)
+        else:
+            pts = scan_points(reading)
+        self._percepts[self.kind_of(reading)] = (float(reading.t), pts)
 
     def step(self, reading: Any) -> tuple[float, float]:
         """Process one sensor update; returns the motor command ``(v [m/s], w [rad/s])``.

@@ -38,7 +38,7 @@ def sonar(t: float) -> Sonar:
 
 
 def test_node_answers_each_reading_with_one_command_stamped_with_its_time():
-    node = ReactiveNode(robot="r7", config=ReactiveConfig(), seed=1)
+    node = ReactiveNode(robot="r7", config=ReactiveConfig(sonar_commands=True), seed=1)
     out = node.on_reading(scan(3.25))
     assert len(out) == 1
     key, cmd = out[0]
@@ -46,6 +46,29 @@ def test_node_answers_each_reading_with_one_command_stamped_with_its_time():
     assert node.on_reading(sonar(3.3))[0][1].t == 3.3
     off = ReactiveNode(robot="r1", config=ReactiveConfig(use_sonar=False))
     assert off.on_reading(sonar(1.0)) == []
+    sonar_only = ReactiveNode(robot="r1", config=ReactiveConfig(use_laser=False))
+    assert sonar_only.on_reading(sonar(1.0))[0][1].t == 1.0
+
+
+def near_sonar(t: float, r: float) -> Sonar:
+    return Sonar(t=t, angles=(0.0,), ranges=(r,), fov=0.3, range_min=0.1, range_max=5.0)
+
+
+def test_a_sonar_reading_is_fused_into_the_next_scan_while_the_laser_is_fresh():
+    node = ReactiveNode(robot="r1", config=ReactiveConfig(), seed=1)
+    age = node.layer.config.percept_max_age
+    assert node.on_reading(sonar(0.0))[0][1].t == 0.0  # no laser yet: it commands
+    ((_, free),) = node.on_reading(scan(0.0))
+    assert free.v > 0.2  # nothing near
+    # a tick: the sonar sees something close ahead that the laser (a glass pane) does not
+    assert node.on_reading(near_sonar(0.1, 0.36)) == [] and node.fused == 1
+    ((_, cmd),) = node.on_reading(scan(0.1))
+    assert cmd.t == 0.1 and cmd.v < 0.05  # the scan's command used the fused sonar
+    assert node.commands == 3
+    # the laser silent for longer than percept_max_age: every sonar reading commands
+    late = 0.1 + age + 0.05
+    ((_, cmd),) = node.on_reading(near_sonar(late, 0.36))
+    assert cmd.t == pytest.approx(late) and node.fused == 1
 
 
 async def _run_node_on(bus: MemoryBus, args, probe: MemoryBus, out_key: str) -> list[CmdVel]:
