@@ -446,6 +446,7 @@ class ReactiveLayer:
             rng=rng if rng is not None else np.random.default_rng(0),
         )
         self._percepts: dict[str, tuple[float, np.ndarray]] = {}
+        self._interval: dict[str, float] = {}  # sensor -> its last interval [s]
         self._yaw = 0.0
         self._t: float | None = None
         self._w = 0.0
@@ -470,18 +471,30 @@ class ReactiveLayer:
     def commands_on(self, reading: Any) -> bool:
         """Whether ``reading`` should be answered with a command (:meth:`step`) rather
         than only fused (:meth:`observe`). With both sensors used, a sonar reading is only
-        fused while the laser's latest reading is fresh (stamped at most
+        fused while the laser comes at least about as often as the sonar (its last interval
+        at most 1.5 times the sonar's) and its latest reading is fresh (stamped at most
         ``percept_max_age`` before it): the simulator sends a tick's sonar and scan
         together, and a command per reading would send two per tick, the first superseded
-        at once by the second, which sees both. With the laser silent for longer every
-        sonar reading commands again. ``sonar_commands`` restores a command per reading."""
+        at once by the second, which sees both. A sonar faster than the laser, or a laser
+        silent for longer, and every sonar reading commands again. ``sonar_commands``
+        restores a command per reading."""
         c = self.config
         if c.sonar_commands or not (c.use_laser and c.use_sonar):
             return True
         if self.kind_of(reading) != "sonar":
             return True
         last = self._percepts.get("laser")
-        return last is None or not 0.0 <= float(reading.t) - last[0] <= c.percept_max_age
+        if last is None or not 0.0 <= float(reading.t) - last[0] <= c.percept_max_age:
+            return True
+        laser_dt, sonar_dt = self._interval.get("laser"), self._interval.get("sonar")
+        return laser_dt is None or sonar_dt is None or laser_dt > 1.5 * sonar_dt
+
+    def _take(self, kind: str, t: float, pts: np.ndarray) -> None:
+        """Keep a percept, and the interval since the sensor's previous one [s]."""
+        prev = self._percepts.get(kind)
+        if prev is not None and t > prev[0]:
+            self._interval[kind] = t - prev[0]
+        self._percepts[kind] = (t, pts)
 
     def observe(self, reading: Any) -> None:
         """Take a reading's percept for the next :meth:`step` to fuse, without a command."""
@@ -490,7 +503,7 @@ class ReactiveLayer:
             pts = sonar_points(reading, cone_samples=c.sonar_cone_samples)
         else:
             pts = scan_points(reading)
-        self._percepts[self.kind_of(reading)] = (float(reading.t), pts)
+        self._take(self.kind_of(reading), float(reading.t), pts)
 
     def step(self, reading: Any) -> tuple[float, float]:
         """Process one sensor update; returns the motor command ``(v [m/s], w [rad/s])``.
@@ -505,7 +518,7 @@ class ReactiveLayer:
             pts = sonar_points(reading, cone_samples=c.sonar_cone_samples)
         else:
             pts = scan_points(reading)
-        self._percepts[kind] = (t, pts)
+        self._take(kind, t, pts)
 
         # Integrate the previous turn command over the elapsed sim time (floor frame yaw).
         if self._t is not None and t >= self._t:

@@ -60,15 +60,31 @@ def test_a_sonar_reading_is_fused_into_the_next_scan_while_the_laser_is_fresh():
     assert node.on_reading(sonar(0.0))[0][1].t == 0.0  # no laser yet: it commands
     ((_, free),) = node.on_reading(scan(0.0))
     assert free.v > 0.2  # nothing near
+    # the second tick: both sensors' intervals (0.1 s) known from now on
+    assert len(node.on_reading(sonar(0.1))) == 1
+    assert len(node.on_reading(scan(0.1))) == 1 and node.fused == 0
     # a tick: the sonar sees something close ahead that the laser (a glass pane) does not
-    assert node.on_reading(near_sonar(0.1, 0.36)) == [] and node.fused == 1
-    ((_, cmd),) = node.on_reading(scan(0.1))
-    assert cmd.t == 0.1 and cmd.v < 0.05  # the scan's command used the fused sonar
-    assert node.commands == 3
+    assert node.on_reading(near_sonar(0.2, 0.36)) == [] and node.fused == 1
+    ((_, cmd),) = node.on_reading(scan(0.2))
+    assert cmd.t == 0.2 and cmd.v < 0.05  # the scan's command used the fused sonar
+    assert node.commands == 5
     # the laser silent for longer than percept_max_age: every sonar reading commands
-    late = 0.1 + age + 0.05
+    late = 0.2 + age + 0.05
     ((_, cmd),) = node.on_reading(near_sonar(late, 0.36))
     assert cmd.t == pytest.approx(late) and node.fused == 1
+
+
+def test_a_sonar_faster_than_the_laser_commands_between_scans():
+    node = ReactiveNode(robot="r1", config=ReactiveConfig(), seed=1)
+    answered = []
+    for k in range(5):  # laser at 5 Hz, sonar at 10 Hz, the sonar first in a tick
+        t = 0.1 * k
+        answered.append(len(node.on_reading(sonar(t))))
+        if k % 2 == 0:
+            assert len(node.on_reading(scan(t))) == 1
+    assert answered[2:] == [1, 1, 1]  # once both intervals are known, no sonar is fused
+    ((_, cmd),) = node.on_reading(near_sonar(0.5, 0.36))
+    assert cmd.t == pytest.approx(0.5) and cmd.v < 0.05
 
 
 async def _run_node_on(bus: MemoryBus, args, probe: MemoryBus, out_key: str) -> list[CmdVel]:
