@@ -33,7 +33,8 @@ needs no locks. They run on whichever thread holds the node's dispatch lock:
   ran; :class:`Fifo` handles every one.
 * A spec with ``inline=True`` skips the dispatch thread: the zenoh thread that brings a
   sample takes the lock (without waiting) and drains the queue itself; a thread that
-  finds the lock taken leaves its sample to the holder, which drains it before releasing.
+  finds the lock taken leaves its sample to the holder, which looks at the queue again
+  after releasing (whatever it held the lock for: a drain, a query, a timer).
   This saves a thread hand-off per sample, but zenoh delivers one subscription's samples
   on one thread, so a slow handler then delays the next sample instead of letting the
   policy skip it: only for nodes whose handlers are short.
@@ -76,6 +77,7 @@ import asyncio
 import collections
 import contextlib
 import functools
+import gc
 import inspect
 import itertools
 import logging
@@ -85,7 +87,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Awaitable, Callable, Sequence
+from collections.abc import Awaitable, Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Generic, TypeVar, cast
 
@@ -340,13 +342,27 @@ class Runner:
 
     def _drain_here(self) -> None:
         # A bus that delivers on the caller's thread (MemoryBus) is drained right there; a
-        # handler's output that loops back to this node is taken by the outer drain.
-        if not self._lock.acquire(blocking=False):
-            return
-        try:
-            self._drain_pending()
-        finally:
-            self._lock.release()
+        # handler's output that loops back to this node is taken by the outer drain. A
+        # thread that finds the lock taken leaves its sample to the holder, and every holder
+        # looks at the queue again after releasing (here, and in _held): a sample queued
+        # between a drain's last look and its release would otherwise wait for the next one.
+        lock, pending = self._lock, self._pending
+        while pending:
+            if not lock.acquire(blocking=False):
+                return
+            try:
+                self._drain_pending()
+            finally:
+                lock.release()
+
+    @contextlib.contextmanager
+    def _held(self) -> Iterator[None]:
+        """The dispatch lock, for work other than a drain (a query, a timer, a loop
+        handler's outputs); in inline mode, samples queued meanwhile are drained after."""
+        with self._lock:
+            yield
+        if self._thread is None and self._pending:
+            self._drain_here()
 
     def _drain_pending(self) -> None:
         pending = self._pending
@@ -475,7 +491,7 @@ class Runner:
 
     def _locked(self, fn: Callable[..., Any]) -> Callable[..., Any]:
         def call(*args: Any) -> Any:
-            with self._lock:
+            with self._held():
                 self._drain_pending()  # deferred samples first: the reply reflects them
                 return fn(*args)
 
@@ -499,7 +515,7 @@ class Runner:
             try:
                 msg = slot.inp.msg_type.decode(payload)
             except ProtocolError as exc:
-                with self._lock:
+                with self._held():
                     self._invalid(slot, key, exc)
                 continue
             slot.received += 1
@@ -507,10 +523,10 @@ class Runner:
                 handler = cast(Callable[[Any, Bus], Awaitable[Out]], slot.inp.handler)
                 outs = await handler(msg, self.bus)
             except Exception as exc:
-                with self._lock:
+                with self._held():
                     self._failed(key, exc)
                 continue
-            with self._lock:
+            with self._held():
                 self._note_time(getattr(msg, "t", -math.inf))
                 self._emit(key, outs)
 
@@ -518,15 +534,15 @@ class Runner:
         try:
             outs = await start(self.bus)
         except Exception as exc:
-            with self._lock:
+            with self._held():
                 self._failed("start", exc)
             return
-        with self._lock:
+        with self._held():
             self._emit("start", outs)
 
     async def _timer(self, timer: Timer) -> None:
         while True:
-            with self._lock:
+            with self._held():
                 self._drain_pending()
                 try:
                     outs, next_at = timer.handler(time.monotonic())
@@ -770,6 +786,17 @@ def die_with_parent() -> Callable[[], bool] | None:
     return reparented
 
 
+def settle_heap() -> None:
+    """Collect once, then move every object alive to the collector's permanent generation
+    (``gc.freeze``): what the imports, the configuration and the session made, tens of
+    thousands of objects, is then never traversed again. A process's handlers otherwise
+    stall for a full collection now and then (13 ms in RADIC's, measured with
+    ``gc.callbacks`` in ``bench_radic.py --process``). Objects made later are collected
+    as usual. For a process's start-up, not for a test process hosting many nodes."""
+    gc.collect()
+    gc.freeze()
+
+
 def _exit_when_orphaned(gone: Callable[[], bool], delay: float) -> None:
     """From ``delay`` s on, end the process with ``os._exit`` as soon as ``gone()``: once
     the launcher is gone nothing is left to SIGKILL a shutdown that hangs (a live launcher
@@ -833,6 +860,7 @@ async def _serve(
         log.error("%s", exc)
         return 2
     watcher = asyncio.create_task(watch_parent(parent_gone)) if parent_gone else None
+    settle_heap()
     try:
         await main(bus, args)
     except asyncio.CancelledError:

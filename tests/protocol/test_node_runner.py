@@ -439,3 +439,60 @@ def test_defer_must_be_a_count():
 
     with pytest.raises(ValueError, match="deferred"):
         Input(keys.goal(R), Goal, handler, on_loop=True, defer=2)
+
+
+async def test_a_sample_queued_while_a_query_holds_the_lock_is_handled_when_it_returns():
+    """Inline: the thread a sample arrives on finds the lock taken by a query and leaves
+    the sample to the holder, which drains it after releasing (it would otherwise wait for
+    the next sample)."""
+    node = Recorder()
+    entered, go = threading.Event(), threading.Event()
+
+    def slow_pose(payload: bytes | None) -> Pose:
+        entered.set()
+        assert go.wait(5.0)
+        return node.pose(payload)
+
+    spec = NodeSpec(
+        name="held",
+        robot=R,
+        inputs=[Input(keys.reactive_cmd_vel(R), CmdVel, node.on_cmd)],
+        outputs=[Output(keys.cmd_vel(R), CmdVel)],
+        queryables=[Queryable(keys.pose(R), Pose, slow_pose)],
+        inline=True,
+    )
+    async with Running(spec) as r:
+        answer = r.net.queryable(keys.pose(R))
+        assert answer is not None
+        asker = threading.Thread(target=answer, args=(None,))
+        asker.start()
+        assert entered.wait(5.0)
+        r.probe.publish(keys.reactive_cmd_vel(R), CmdVel(t=0.3, v=0.1, w=0.0))
+        assert node.order == []  # the query holds the lock
+        go.set()
+        asker.join(5.0)
+        assert node.order == [("query", 0.0), ("cmd", 0.3)]
+
+
+def test_settle_heap_freezes_what_start_up_made():
+    """In a fresh interpreter (freezing this test process's heap would keep its garbage):
+    the start-up objects go to the permanent generation, later ones are collected."""
+    import subprocess
+    import sys
+
+    code = (
+        "import gc, weakref\n"
+        "from protocol.node import settle_heap\n"
+        "settle_heap()\n"
+        "assert gc.get_freeze_count() > 1000, gc.get_freeze_count()\n"
+        "class Node:\n"
+        "    pass\n"
+        "a, b = Node(), Node()\n"
+        "a.other, b.other = b, a\n"
+        "gone = weakref.ref(a)\n"
+        "del a, b\n"
+        "gc.collect()\n"
+        "assert gone() is None\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
