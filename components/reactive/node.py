@@ -2,12 +2,12 @@
 
 Reads ``robot/<id>/sonar`` and/or ``robot/<id>/scan`` (Latest: a late reading is worth
 nothing) and publishes one ``CmdVel`` on ``keys.cmd_vel(robot)`` per laser scan, stamped
-with that reading's ``t``, and one per sonar reading when the laser is not used or has been
-silent for more than ``percept_max_age`` (while it is fresh, a sonar reading is fused into
-the next scan's command: see :meth:`ReactiveLayer.commands_on`; ``--sonar-commands`` sends
-one per reading). It knows nothing of plans or RADIC: in hybrid mode the launcher
-passes ``--remap cmd_vel=reactive/cmd_vel`` (handled by the bus, see ``protocol.node``)
-and RADIC intercepts the commands (I1).
+with that reading's ``t``, and one per sonar reading when the laser is not used, comes less
+often than the sonar, or has been silent for more than ``percept_max_age`` (else a sonar
+reading is fused into the next scan's command: see :meth:`ReactiveLayer.commands_on`;
+``--sonar-commands`` sends one per reading). It knows nothing of plans or RADIC: in hybrid
+mode the launcher passes ``--remap cmd_vel=reactive/cmd_vel`` (handled by the bus, see
+``protocol.node``) and RADIC intercepts the commands (I1).
 
 Parameters (:class:`components.reactive.schemas.ReactiveConfig`, defaults documented
 there) come from, in increasing precedence: the defaults, a TOML file (``--config FILE``,

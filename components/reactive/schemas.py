@@ -496,14 +496,16 @@ class ReactiveLayer:
             self._interval[kind] = t - prev[0]
         self._percepts[kind] = (t, pts)
 
+    def _percept(self, kind: str, reading: Any) -> np.ndarray:
+        """The reading's obstacle points (N, 2) [m, base frame]."""
+        if kind == "sonar":
+            return sonar_points(reading, cone_samples=self.config.sonar_cone_samples)
+        return scan_points(reading)
+
     def observe(self, reading: Any) -> None:
         """Take a reading's percept for the next :meth:`step` to fuse, without a command."""
-        c = self.config
-        if self.kind_of(reading) == "sonar":
-            pts = sonar_points(reading, cone_samples=c.sonar_cone_samples)
-        else:
-            pts = scan_points(reading)
-        self._take(self.kind_of(reading), float(reading.t), pts)
+        kind = self.kind_of(reading)
+        self._take(kind, float(reading.t), self._percept(kind, reading))
 
     def step(self, reading: Any) -> tuple[float, float]:
         """Process one sensor update; returns the motor command ``(v [m/s], w [rad/s])``.
@@ -514,11 +516,7 @@ class ReactiveLayer:
         c = self.config
         kind = self.kind_of(reading)
         t = float(reading.t)
-        if kind == "sonar":
-            pts = sonar_points(reading, cone_samples=c.sonar_cone_samples)
-        else:
-            pts = scan_points(reading)
-        self._take(kind, t, pts)
+        self._take(kind, t, self._percept(kind, reading))
 
         # Integrate the previous turn command over the elapsed sim time (floor frame yaw).
         if self._t is not None and t >= self._t:
