@@ -5,8 +5,10 @@ subscribes to the keys RADIC reads (``robot/<id>/reactive/cmd_vel``, ``encoders`
 ``plan``, ``scan`` and ``sonar``) with callbacks run directly on zenoh's threads, decodes
 nothing, and re-publishes each reactive command's payload, as received, on
 ``robot/<id>/cmd_vel`` from inside the zenoh callback through a declared express publisher.
-Like RADIC, it keeps the sonar subscription with a laser present (RADIC's range guard falls
-back to the sonar when the laser goes stale). It declares the
+It keeps the sonar subscription for the whole run, as the issue that asked for this floor
+defines it (every key RADIC reads). RADIC itself pauses its sonar subscription while the
+laser is fresh (``protocol.node.Input.pause``) and declares it again when the laser goes
+stale, so beside a laser RADIC receives one stream fewer than this floor. It declares the
 liveliness token ``@alive/radic/<id>``, so ``run_all.py`` waits for it as for RADIC, and it
 closes its session on SIGINT or SIGTERM. ``bench_radic_cpu.py`` swaps it in for RADIC:
 

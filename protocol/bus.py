@@ -606,8 +606,17 @@ class ZenohBus(_BusBase):
                 callback(key, sample.payload.to_bytes())
 
         zsub = self._session.declare_subscriber(key, _direct(on_sample))
-        self._declared.append(zsub)
-        return zsub.undeclare
+        declared = self._declared
+        declared.append(zsub)
+
+        def undeclare() -> None:
+            # Forgotten here too: a node that pauses and resumes a subscription (the node
+            # runner's Input.pause) must not grow the list for ever.
+            if zsub in declared:
+                declared.remove(zsub)
+                zsub.undeclare()
+
+        return undeclare
 
     def queue(self, capacity: int = 65536) -> SampleQueue:
         """A :class:`SampleQueue` whose samples wait in zenoh (up to ``capacity`` per key

@@ -44,6 +44,9 @@ needs no locks. They run on whichever thread holds the node's dispatch lock:
   woken thread runs is several times slower than the same code run warm (its caches are
   cold), so handling a simulator tick's sensor readings in the same drain as the command
   that follows them costs less than a wake-up for each.
+* A *paused* input (``Input(..., pause=fn)``): ``fn()`` is asked under the lock after
+  every drain; the undeclaring of the subscription, and its declaring again, run on the
+  event loop, outside the lock, never on the zenoh thread that delivered the sample.
 * *Queryables* are answered on zenoh's thread, under the same lock, after the deferred
   samples waiting.
 * *Timers* (wall-clock periodic work, only the simulator's stepping) and *sim-time
@@ -155,6 +158,16 @@ class Input(Generic[M]):
     (see the threading model). Side outputs of a deferred handler (a status, a watchdog
     stop) go out up to ``defer - 1`` of the input's periods later while nothing else
     arrives.
+
+    ``pause()``, if given, is asked after every drain (under the lock, like a handler):
+    once it has returned True for ``pause_after`` [s of sim time, by the inputs' stamps]
+    without a break, the runner undeclares the input's subscription, so the transport
+    stops delivering samples the node would only skip (the per-sample cost of a
+    subscription is most of a light node's CPU); the first False declares it again, at
+    once. Samples published while it is paused are not received (they are not counted
+    anywhere); ``stats()`` counts the pauses. For a sensor another one makes redundant
+    while it is fresh (RADIC's sonar beside a fresh laser); ``pause()`` must be cheap and
+    must not change state.
     """
 
     key: str
@@ -165,12 +178,21 @@ class Input(Generic[M]):
     on_loop: bool = False
     wanted: Callable[[], bool] | None = None
     defer: int = 0
+    pause: Callable[[], bool] | None = None
+    pause_after: float = 1.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.defer, int) or self.defer < 0:
             raise ValueError(f"Input {self.key}: defer must be a count >= 0, got {self.defer!r}")
         if self.defer and self.on_loop:
             raise ValueError(f"Input {self.key}: a loop input cannot be deferred")
+        if self.pause is not None and self.on_loop:
+            raise ValueError(f"Input {self.key}: a loop input cannot be paused")
+        if not (math.isfinite(self.pause_after) and self.pause_after >= 0.0):
+            raise ValueError(
+                f"Input {self.key}: pause_after must be a finite number of seconds >= 0, "
+                f"got {self.pause_after!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -280,6 +302,11 @@ class _Slot:
         "dropped",
         "invalid",
         "skipped",
+        "undeclare",
+        "paused",
+        "switching",
+        "idle_since",
+        "pauses",
     )
 
     def __init__(self, inp: Input[Any]) -> None:
@@ -294,6 +321,11 @@ class _Slot:
         self.dropped = 0
         self.invalid = 0
         self.skipped = 0
+        self.undeclare: Callable[[], None] | None = None  # the live subscription's undo
+        self.paused = False  # the subscription is undeclared (Input.pause)
+        self.switching = False  # a pause or resume is on its way to the loop
+        self.idle_since: float | None = None  # sim time [s] pause() began to hold
+        self.pauses = 0
 
 
 class Runner:
@@ -318,11 +350,11 @@ class Runner:
         self._pending: collections.deque[tuple[_Slot, int, str, bytes]] = collections.deque()
         self._slots = [_Slot(i) for i in spec.inputs]
         self._inline = [s for s in self._slots if not s.inp.on_loop]
+        self._pausable = [s for s in self._slots if s.inp.pause is not None]
         self._writes = spec.writes()
         self._log = RateLimitedLog(log)
         self._t = -math.inf
         self._due = [-math.inf] * len(spec.periodic)
-        self._undeclares: list[Callable[[], None]] = []
         self._loop_inbox: asyncio.Queue[tuple[_Slot, str, bytes]] | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
 
@@ -373,6 +405,69 @@ class Runner:
                 slot.dropped += 1
                 continue
             self._handle(slot, key, payload)
+        if self._pausable:
+            self._check_pauses()
+
+    # -- paused subscriptions (Input.pause) ---------------------------------------------
+    def _check_pauses(self) -> None:
+        # Under the lock. The (un)declaring itself goes to the event loop: zenoh is not
+        # asked to drop a subscription from inside one of its own callbacks.
+        t = self._t
+        for slot in self._pausable:
+            pause = slot.inp.pause
+            assert pause is not None
+            try:
+                idle = bool(pause())
+            except Exception as exc:
+                self._failed(f"pause {slot.inp.key}", exc)
+                idle = False
+            if not idle:
+                slot.idle_since = None
+                if slot.paused and not slot.switching:
+                    self._switch(slot, resume=True)
+            elif not slot.paused and not slot.switching:
+                if slot.idle_since is None or slot.idle_since > t:
+                    slot.idle_since = t
+                elif t - slot.idle_since >= slot.inp.pause_after:
+                    self._switch(slot, resume=False)
+
+    def _switch(self, slot: _Slot, *, resume: bool) -> None:
+        loop = self._loop
+        if loop is None or self._stopping:
+            return
+        slot.switching = True
+        try:
+            loop.call_soon_threadsafe(self._apply_switch, slot, resume)
+        except RuntimeError:  # the loop is closing
+            slot.switching = False
+
+    def _apply_switch(self, slot: _Slot, resume: bool) -> None:
+        # On the loop thread. The bus is called outside the dispatch lock (a query waiting
+        # for the lock on zenoh's thread must not wait on a declaration too).
+        key = slot.inp.key
+        if self._stopping:
+            return
+        if resume:
+            try:
+                undeclare = self.bus.listen(key, functools.partial(self._offer, slot))
+            except Exception as exc:
+                with self._held():
+                    slot.switching = False
+                    self._log.warn(f"resume/{key}", f"cannot subscribe to {key} again: {exc}")
+                return
+            with self._held():
+                slot.undeclare, slot.paused, slot.switching = undeclare, False, False
+            log.debug("%s: %s resumed", self.spec.name, key)
+            return
+        with self._held():
+            undo, slot.undeclare = slot.undeclare, None
+        if undo is not None:
+            with contextlib.suppress(Exception):
+                undo()
+        with self._held():
+            slot.paused, slot.switching = True, False
+            slot.pauses += 1
+        log.debug("%s: %s paused (%d so far)", self.spec.name, key, slot.pauses)
 
     def _dispatch(self) -> None:
         # The dispatch thread. The flag is raised before the last look at the queue, so a
@@ -574,7 +669,7 @@ class Runner:
                 self._thread.start()
             for slot in self._slots:
                 offer = self._offer_loop if slot.inp.on_loop else self._offer
-                self._undeclares.append(bus.listen(slot.inp.key, functools.partial(offer, slot)))
+                slot.undeclare = bus.listen(slot.inp.key, functools.partial(offer, slot))
             bus.ready()
             if spec.start is not None:
                 tasks.append(asyncio.ensure_future(self._start(spec.start)))
@@ -585,10 +680,12 @@ class Runner:
             else:
                 await asyncio.Event().wait()
         finally:
-            for undeclare in self._undeclares:
-                with contextlib.suppress(Exception):
-                    undeclare()
-            self._stopping = True
+            self._stopping = True  # before the undeclaring: no pause or resume after it
+            for slot in self._slots:
+                undo, slot.undeclare = slot.undeclare, None
+                if undo is not None:
+                    with contextlib.suppress(Exception):
+                        undo()
             self._wake.set()
             if self._thread is not None:
                 # Bounded: a handler is short by contract; a stuck one must not hang exit.
@@ -614,6 +711,7 @@ class Runner:
                 "dropped": s.dropped,
                 "invalid": s.invalid,
                 "skipped": s.skipped,
+                **({"pauses": s.pauses, "paused": s.paused} if s.inp.pause is not None else {}),
             }
             for s in self._slots
         }

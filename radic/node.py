@@ -557,6 +557,13 @@ class RadicNode:
         self.sonar_skipped += 1
         return False
 
+    def sonar_redundant(self) -> bool:
+        """Whether the laser is fresh at the newest sim time seen, so a sonar cycle would
+        be skipped (:meth:`wants_sonar`'s test, without counting): the runner pauses the
+        sonar subscription while this holds (``protocol.node.Input.pause``) and declares
+        it again as soon as the laser goes stale."""
+        return laser_fresh(self.last_t, self._laser_t, self.nav.config.guard_max_age)
+
     def on_sonar(self, msg: Sonar) -> Out:
         """A sonar cycle: obstacle points for the range guard (S-change). The laser's beams
         cover the ring's field of view at finer resolution, so while the laser is fresh
@@ -989,6 +996,12 @@ SENSOR_DEFER = 2
 """Samples of one sensor input that may wait for the next reactive command (see
 :class:`protocol.node.Input`): 2 keeps at most one reading waiting."""
 
+SONAR_PAUSE_AFTER = 1.0
+"""How long [s of sim time] the laser must have been fresh before the sonar subscription
+is paused (``protocol.node.Input.pause``): a laser that flickers does not make the sonar
+come and go with it. When the laser goes stale the sonar is declared again at the next
+drain, and its next cycle (0.1 s later at 10 Hz) feeds the range guard."""
+
 
 def node_spec(node: RadicNode) -> NodeSpec:
     """The mediator as data: what it reads, writes and serves, and its safe output (a stop)."""
@@ -1040,7 +1053,9 @@ def node_spec(node: RadicNode) -> NodeSpec:
             Input(keys.encoders(r), Encoders, node.on_encoders, DropOldest(64), defer=SENSOR_DEFER),
             Input(keys.plan(r), Plan, node.on_plan, Fifo(), on_invalid=node.on_bad_plan),
             Input(keys.scan(r), Scan, node.on_scan, Latest(), defer=SENSOR_DEFER),
-            # the sonar is undecoded while the laser is fresh (the runner counts it skipped)
+            # The sonar is undecoded while the laser is fresh (the runner counts it
+            # skipped), and its subscription is paused once the laser has been fresh for
+            # SONAR_PAUSE_AFTER: the range guard needs it only when the laser goes stale.
             Input(
                 keys.sonar(r),
                 Sonar,
@@ -1048,6 +1063,8 @@ def node_spec(node: RadicNode) -> NodeSpec:
                 Latest(),
                 wanted=node.wants_sonar,
                 defer=SENSOR_DEFER,
+                pause=node.sonar_redundant,
+                pause_after=SONAR_PAUSE_AFTER,
             ),
             *(
                 [Input(node.k_localizer, Pose, node.on_localizer, Latest())]

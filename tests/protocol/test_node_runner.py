@@ -496,3 +496,164 @@ def test_settle_heap_freezes_what_start_up_made():
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
+
+
+class Pausable:
+    """Commands drive the drains; the encoders input pauses while ``quiet`` holds."""
+
+    def __init__(self) -> None:
+        self.quiet = True
+        self.asked = 0
+        self.encoders: list[float] = []
+
+    def on_cmd(self, msg: CmdVel) -> Out:
+        return []
+
+    def on_enc(self, msg: Encoders) -> Out:
+        self.encoders.append(msg.t)
+        return []
+
+    def pause(self) -> bool:
+        self.asked += 1
+        return self.quiet
+
+
+def pausable_spec(node: Pausable, after: float = 0.5) -> NodeSpec:
+    return NodeSpec(
+        name="pausable",
+        robot=R,
+        inputs=[
+            Input(keys.reactive_cmd_vel(R), CmdVel, node.on_cmd, Fifo()),
+            Input(
+                keys.encoders(R), Encoders, node.on_enc, Fifo(), pause=node.pause, pause_after=after
+            ),
+        ],
+    )
+
+
+async def _tick(r: Running, t: float) -> None:
+    r.probe.publish(keys.reactive_cmd_vel(R), CmdVel(t=t, v=0.1, w=0.0))
+    for _ in range(5):  # the (un)declaring runs on the loop
+        await asyncio.sleep(0)
+
+
+def _subscribed(r: Running, key: str) -> bool:
+    return r.net.matched(key, exclude=r.probe)
+
+
+async def test_a_paused_input_is_unsubscribed_after_pause_after_and_resumed_at_once():
+    node = Pausable()
+    enc = keys.encoders(R)
+    async with Running(pausable_spec(node, after=0.5)) as r:
+        await _tick(r, 0.0)
+        await _tick(r, 0.3)
+        # pause() has held for 0.3 s of sim time only: still subscribed
+        assert _subscribed(r, enc) and node.asked >= 2
+        r.probe.publish(enc, Encoders(t=0.3, left=0, right=0))
+        await _tick(r, 0.6)
+        assert not _subscribed(r, enc)
+        r.probe.publish(enc, Encoders(t=0.7, left=0, right=0))  # nobody receives it
+        assert r.runner.stats()[enc] | {"received": None} == {
+            "received": None,
+            "dropped": 0,
+            "invalid": 0,
+            "skipped": 0,
+            "pauses": 1,
+            "paused": True,
+        }
+        node.quiet = False
+        await _tick(r, 0.8)  # the first False resumes the subscription
+        assert _subscribed(r, enc)
+        r.probe.publish(enc, Encoders(t=0.9, left=0, right=0))
+        await _tick(r, 1.0)
+        assert node.encoders == [0.3, 0.9]
+        assert r.runner.stats()[enc]["paused"] is False
+        assert r.runner.stats()[enc]["pauses"] == 1
+    # shut down cleanly with no subscription left behind
+    assert not _subscribed(r, enc)
+
+
+async def test_a_pause_that_breaks_off_starts_its_wait_again():
+    node = Pausable()
+    enc = keys.encoders(R)
+    async with Running(pausable_spec(node, after=0.5)) as r:
+        for i in range(10):  # pause() flickers: True for 0.4 s, then False once
+            node.quiet = i % 5 != 4
+            await _tick(r, 0.1 * i)
+        assert _subscribed(r, enc)
+        assert r.runner.stats()[enc]["pauses"] == 0
+        node.quiet = True
+        for i in range(10, 17):
+            await _tick(r, 0.1 * i)
+        assert not _subscribed(r, enc)
+
+
+async def test_a_pause_that_raises_counts_as_a_failure_and_keeps_the_subscription():
+    node = Pausable()
+    enc = keys.encoders(R)
+
+    def broken() -> bool:
+        raise RuntimeError("no idea")
+
+    spec = pausable_spec(node, after=0.0)
+    spec = NodeSpec(
+        name=spec.name,
+        robot=R,
+        inputs=[spec.inputs[0], Input(enc, Encoders, node.on_enc, Fifo(), pause=broken)],
+    )
+    async with Running(spec) as r:
+        await _tick(r, 0.0)
+        await _tick(r, 2.0)
+        assert _subscribed(r, enc)
+        assert r.runner.errors == 2
+
+
+def test_pause_is_refused_on_a_loop_input_and_pause_after_must_be_a_time():
+    async def handler(msg, bus):
+        return []
+
+    with pytest.raises(ValueError, match="cannot be paused"):
+        Input(keys.plan(R), Goal, handler, on_loop=True, pause=lambda: True)
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="pause_after"):
+            Input(keys.encoders(R), Encoders, lambda m: [], pause=lambda: True, pause_after=bad)
+
+
+async def test_zenoh_a_paused_subscription_is_undeclared_and_declared_again(router: str):
+    """On a real router: the probe's matching status follows the pause (the router drops
+    the subscription), and samples after the resume arrive."""
+    node = Pausable()
+    enc = keys.encoders(R)
+    bus = ZenohBus.open("pausable", R, connect=[router])
+    probe = ZenohBus.open("probe", R, connect=[router])
+    runner = Runner(bus, pausable_spec(node, after=0.2))
+    task = asyncio.ensure_future(runner.run())
+
+    async def until(cond, what: str) -> None:
+        for _ in range(3000):  # up to 30 s: the machine is shared
+            if cond():
+                return
+            await asyncio.sleep(0.01)
+        raise AssertionError(f"timed out waiting for {what}")
+
+    try:
+        await probe.wait_alive([("pausable", R)], timeout=30)
+        await until(lambda: probe.matched(enc) and probe.matched(keys.reactive_cmd_vel(R)), "match")
+        t = 0.0
+        while runner.stats()[enc]["pauses"] == 0:
+            probe.publish(keys.reactive_cmd_vel(R), CmdVel(t=t, v=0.1, w=0.0))
+            t += 0.1
+            await asyncio.sleep(0.01)
+            assert t < 3000.0, "never paused"
+        await until(lambda: not probe.matched(enc), "the router to drop the subscription")
+        node.quiet = False
+        probe.publish(keys.reactive_cmd_vel(R), CmdVel(t=t, v=0.1, w=0.0))
+        await until(lambda: probe.matched(enc), "the subscription again")
+        probe.publish(enc, Encoders(t=t, left=1, right=1))
+        await until(lambda: node.encoders == [t], "the encoders after the resume")
+    finally:
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+        await bus.aclose()
+        await probe.aclose()
+    assert runner.stats()[enc]["paused"] is False

@@ -354,6 +354,42 @@ def test_the_sonar_is_not_decoded_while_the_laser_is_fresh():
     assert node.sonar_skipped == 1
 
 
+async def test_the_sonar_subscription_pauses_beside_a_fresh_laser_and_comes_back_without_it():
+    """Once the laser has been fresh for SONAR_PAUSE_AFTER, RADIC drops its sonar
+    subscription (nothing is delivered to it); when the laser goes stale it subscribes
+    again, and the next sonar cycle reaches the range guard."""
+    from radic.node import SONAR_PAUSE_AFTER
+
+    sonar = Sonar(t=0.0, angles=(0.0,), ranges=(0.3,), fov=0.26, range_min=0.02, range_max=5.0)
+    k = keys.sonar(R)
+    async with Harness(["--start", "0,0,0"]) as h:
+
+        def subscribed() -> bool:
+            return h.net.matched(k, exclude=h.world)
+
+        t = 0.0
+        assert subscribed()
+        while t < SONAR_PAUSE_AFTER + 0.25:  # a 10 Hz tick: encoders, scan, sonar, command
+            await h.send(keys.encoders(R), Encoders(t=t, left=0, right=0))
+            await h.send(keys.scan(R), _clear_scan(t))
+            if subscribed():
+                await h.send(k, replace(sonar, t=t))
+            await h.send(keys.reactive_cmd_vel(R), CmdVel(t=t + 0.02, v=0.2, w=0.0))
+            t = round(t + 0.1, 9)
+        assert not subscribed()
+        assert "sonar" not in h.node.nav._ranges  # every cycle came beside a fresh laser
+        # the laser stops: once RADIC's clock passes its age limit, the sonar is back
+        age = h.node.nav.config.guard_max_age
+        stale = t + age + 0.05
+        await h.send(keys.encoders(R), Encoders(t=stale, left=0, right=0))
+        await h.flush()
+        await h.settle()
+        assert subscribed()
+        await h.send(k, replace(sonar, t=stale))
+        await h.flush()
+        assert h.node.nav._ranges["sonar"][0] == pytest.approx(stale)
+
+
 def _watchdog_run(reactive):
     """Encoders every 0.1 s for 2 s of sim time with a reactive command 0.05 s after each
     (``reactive``: None = silent, else a RadicNode handler whose exceptions are
