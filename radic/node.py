@@ -450,9 +450,12 @@ class RadicNode:
                 )
         if t >= self._next_sensor or self._next_sensor - t > self.cfg.sensor_period:
             self._next_sensor = t + self.cfg.sensor_period
-            c = self.compass.read(t)
-            if c.theta is not None and self.listening(self.k_compass):
-                out.append((self.k_compass, Compass(t=t, theta=c.theta)))
+            # read only for a listener: a reading is a whole updateRADIC of the compass
+            # core, and it depends on nothing but the pose (no reading is lost)
+            if self.listening(self.k_compass):
+                c = self.compass.read(t)
+                if c.theta is not None:
+                    out.append((self.k_compass, Compass(t=t, theta=c.theta)))
             if self.field is not None and self.listening(self.k_field):
                 f = self.field.read(t)
                 if f.distance is not None:

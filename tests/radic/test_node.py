@@ -298,6 +298,28 @@ async def test_compass_only_while_someone_listens():
         assert keys.compass(R) not in sent
 
 
+def test_a_compass_read_after_nobody_listened_gives_the_heading_now():
+    """The compass is read only for a listener; a turn made meanwhile is not lost: the
+    first reading for a new listener is the dead-reckoned heading at that time."""
+    node = RadicNode(**configure(build_parser().parse_args(["--start", "1,2,0.5"])))
+    listeners: set[str] = set()
+    node.listening = lambda key: key in listeners
+
+    def compass(t: float, left: int, right: int) -> list[float]:
+        outs = node.on_encoders(Encoders(t=t, left=left, right=right))
+        return [m.theta for k, m in outs if k == node.k_compass]
+
+    assert compass(0.0, 0, 0) == []
+    # turn in place: the right wheel forward, the left back, over 2 s of nobody listening
+    for i in range(1, 21):
+        assert compass(0.1 * i, -40 * i, 40 * i) == []
+    listeners.add(node.k_compass)
+    (theta,) = compass(2.1, -800, 800)
+    _, _, _, heading = node.nav.pose_map()
+    assert abs(heading - 0.5) > 0.3  # it did turn
+    assert theta == pytest.approx(math.remainder(heading, 2 * math.pi), abs=1e-9)
+
+
 def _clear_scan(t: float) -> Scan:
     """Three laser beams at t [s], nothing within 4 m."""
     return Scan(
