@@ -74,7 +74,11 @@ Avoid-past repulsors add -gain·strength·(1 - r/R)·unit(repulsor) within radiu
 **to_cmd and the range guard (the reactive layer is the safety layer).** The resultant
 R (angle psi, base frame) becomes w = clip(heading_gain·psi, ±max_turn_rate)
 (heading_gain 1.5 1/s, max 1 rad/s) and v = 0 when |psi| > turn_in_place_angle (1 rad:
-turn on the spot), else v = s·cos(psi), s the plan's speed limit [m/s]. Then the
+turn on the spot), else v = s·cos(psi), s the plan's speed limit [m/s]. A turn on the
+spot towards a resultant more than ``turn_commit_angle`` (pi/2) off the heading keeps the
+direction of the previous one: behind the robot, the side the resultant lies on flips
+with the reactive layer's turn, and the robot swung on the spot between a box and a wall
+(measured on a clutter world, for 190 s) instead of turning round. Then the
 guard (:func:`guarded_cmd`) applies the reactive layer's own speed governor, with its
 parameters, to RADIC's arc: for the free distance f_a [m] of the disc along the arc of
 curvature w/v (and straight ahead), up to slow::
@@ -232,6 +236,7 @@ _UNITS = {
     "heading_gain": "1/s",
     "max_turn_rate": "rad/s",
     "turn_in_place_angle": "rad",
+    "turn_commit_angle": "rad",
     "guard_half_width": "m",
     "guard_slow": "m",
     "guard_stop": "m",
@@ -272,7 +277,8 @@ class NavConfig:
     reactive_horizon [s]: the reactive (v, w) points at angle w·horizon.
     reactive_invert, reactive_urgency [1], reactive_range [m] or None: see
     NavigationAdapter.default_action.
-    heading_gain [1/s], max_turn_rate [rad/s], turn_in_place_angle [rad]: see to_cmd.
+    heading_gain [1/s], max_turn_rate [rad/s], turn_in_place_angle [rad],
+    turn_commit_angle [rad, at most pi]: see to_cmd.
     follow_reactive_speed: scale v by the reactive layer's relative speed.
     range_guard: cap v by the free distance along the commanded arc (see
     :func:`guard_speed`); guard_half_width [m] (body radius + lateral clearance),
@@ -315,6 +321,7 @@ class NavConfig:
     heading_gain: float = 1.5
     max_turn_rate: float = 1.0
     turn_in_place_angle: float = 1.0
+    turn_commit_angle: float = math.pi / 2
     follow_reactive_speed: bool = False
     range_guard: bool = True
     guard_half_width: float = 0.34
@@ -441,6 +448,11 @@ class NavConfig:
             self.goal_max_move <= NAV_MAX_REACH,
             "goal_max_move",
             f"must be at most {NAV_MAX_REACH:g} m",
+        )
+        self._check(
+            self.turn_commit_angle <= math.pi,
+            "turn_commit_angle",
+            "must be at most pi rad (pi: never keep a turn's direction)",
         )
 
     @property
@@ -974,13 +986,21 @@ class NavigationAdapter:
 
 
 def to_cmd(
-    action: NavAction, config: NavConfig, reactive_ratio: float = 1.0
+    action: NavAction, config: NavConfig, reactive_ratio: float = 1.0, turning: float = 0.0
 ) -> tuple[float, float]:
     """The resultant vector -> (v [m/s], w [rad/s]) (§4.1: "the gradient of the
     resultant vector is then translated back into motor commands").
 
     ``reactive_ratio`` in [0, 1]: the reactive layer's speed relative to its highest.
     Unsteered actions pass the reactive command through unchanged.
+
+    ``turning``: the sign of the previous command's turn on the spot (0: it was none).
+    A turn on the spot towards a resultant more than ``turn_commit_angle`` off the heading
+    keeps that direction: with the resultant behind the robot, left and right are about
+    as short, and the side it lies on flips with small changes of the vectors (the
+    reactive layer's turn, the goal's bearing as the robot turns), so the robot would
+    swing back and forth on the spot without ever facing it (measured on a clutter world:
+    190 s of this between a box and a wall, the goal 0.5 m behind).
     """
     if not action.steered:
         return action.v_r, action.w_r
@@ -988,6 +1008,14 @@ def to_cmd(
     if action.x == 0.0 and action.y == 0.0:
         return 0.0, 0.0
     psi = math.atan2(action.y, action.x)
+    if (
+        turning != 0.0
+        and action.v_r >= 0.0
+        and abs(psi) > config.turn_commit_angle
+        and abs(psi) > config.turn_in_place_angle
+        and (psi > 0.0) != (turning > 0.0)
+    ):
+        psi += math.copysign(2.0 * math.pi, turning)  # the same way round
     w = max(-config.max_turn_rate, min(config.max_turn_rate, config.heading_gain * psi))
     if action.v_r < 0.0:
         # The reactive layer is backing away from something: let it, within the limit.
@@ -1239,6 +1267,7 @@ class NavigationRadic:
         self.reached = 0
         self.skipped = 0
         self._v_r_max = 0.0
+        self._turning = 0.0  # the sign of the last command's own turn on the spot (to_cmd)
         self._ranges: dict[str, tuple[float, np.ndarray]] = {}
         self._fov: dict[str, tuple[float, float]] = {}
         # _fresh_points' last answer, reused while the same readings are fresh: (the
@@ -1649,7 +1678,11 @@ class NavigationRadic:
                     )
                     events.append(NavEvent(t, p.plan_id, "stalled", index, reason, x, y))
         ratio = v / self._v_r_max if self._v_r_max > 0 else 1.0
-        cmd_v, cmd_w = to_cmd(action, self.config, ratio)
+        cmd_v, cmd_w = to_cmd(action, self.config, ratio, self._turning)
+        # an in-place turn of RADIC's own: the next one keeps its direction (to_cmd)
+        self._turning = (
+            math.copysign(1.0, cmd_w) if action.steered and cmd_v == 0.0 and cmd_w else 0.0
+        )
         if action.steered and cmd_v > 0.0 and pts is not None:
             cmd_v, cmd_w = guarded_cmd(cmd_v, cmd_w, w, pts, self.config, space=space)
         return cmd_v, cmd_w, events

@@ -174,6 +174,61 @@ def test_to_cmd_respects_speed_limit_and_turns_in_place():
     assert slow[0] == pytest.approx(0.05)
 
 
+def test_to_cmd_keeps_the_direction_of_a_turn_on_the_spot_towards_a_resultant_behind():
+    cfg = NavConfig()
+    behind_right = NavAction(0.0, -1.2, -2.0, -0.4, speed=0.2, steered=True)  # psi -2.94
+    assert to_cmd(behind_right, cfg) == (0.0, -cfg.max_turn_rate)
+    assert to_cmd(behind_right, cfg, turning=-1.0) == (0.0, -cfg.max_turn_rate)
+    # turning left already: the resultant slipped to the right of straight back; go on left
+    assert to_cmd(behind_right, cfg, turning=1.0) == (0.0, cfg.max_turn_rate)
+    # less than turn_commit_angle (pi/2) off the heading: the short way, whatever came before
+    side_right = NavAction(0.0, -1.2, 0.3, -1.0, speed=0.2, steered=True)  # psi -1.28
+    v, w = to_cmd(side_right, cfg, turning=1.0)
+    assert v == 0.0 and w < 0.0
+    # pi: never keep a direction
+    assert to_cmd(behind_right, NavConfig(turn_commit_angle=math.pi), turning=1.0)[1] < 0.0
+    # backing away (v_r < 0): the reactive layer's manoeuvre, not a turn on the spot
+    backing = behind_right._replace(v_r=-0.1)
+    assert to_cmd(backing, cfg, turning=1.0)[1] < 0.0
+    with pytest.raises(ValueError, match="turn_commit_angle"):
+        NavConfig(turn_commit_angle=3.5)
+
+
+def test_a_goal_behind_is_faced_although_the_reactive_turn_flips_back_and_forth():
+    """The clutter trap: between a box and a wall the reactive layer turns on the spot,
+    left until the heading reaches 0.77 rad, then right until 0.25 rad, and so on (it
+    flips as the obstacles' bearings change), with the goal 0.5 m behind. RADIC's
+    resultant then lies behind the robot, on the side of the reactive turn: without a
+    kept direction the robot swung between the two headings for ever (measured: 190 s).
+    Now it turns one way until the goal is in front, and (out of the trap, where the
+    reactive layer cruises) gets there."""
+    cfg = NavConfig()
+    goal = (-0.5, -0.15)
+    nav = NavigationRadic(config=cfg, geometry=GEOM, start_pose=(0.0, 0.0, 0.5))
+    robot = Unicycle(GEOM, th=0.5)
+    nav.on_encoders(0.0, *robot.ticks())
+    nav.on_reactive(t=0.0, v=0.3, w=0.0)  # the reactive layer's top speed so far
+    nav.submit_plan(t=0.0, plan_id=1, points=[goal], speed=0.2)
+    w_r, t, faced, reached = 1.2, 0.0, None, None
+    while t < 30.0 and reached is None:
+        t = round(t + 0.1, 9)
+        trapped = math.hypot(robot.x, robot.y) < 0.1
+        if robot.th > 0.77:
+            w_r = -1.2
+        elif robot.th < 0.25:
+            w_r = 1.2
+        v, w, events = nav.on_reactive(t=t, v=0.0 if trapped else 0.3, w=w_r if trapped else 0.0)
+        if any(e.kind == "reached" for e in events):
+            reached = t
+        robot.step(v, w, 0.1)
+        nav.on_encoders(t + 0.05, *robot.ticks())
+        bearing = math.atan2(goal[1] - robot.y, goal[0] - robot.x) - robot.th
+        if faced is None and abs(math.remainder(bearing, 2 * math.pi)) < math.pi / 2:
+            faced = t
+    assert faced is not None and faced < 5.0, faced
+    assert reached is not None and reached < 20.0, (reached, robot.x, robot.y)
+
+
 @pytest.mark.parametrize("speed", [0.2, 0.05])
 def test_closed_loop_square_reached_in_order(speed):
     nav = NavigationRadic(config=NavConfig(), geometry=GEOM, start_pose=(0, 0, 0))
