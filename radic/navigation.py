@@ -76,7 +76,8 @@ R (angle psi, base frame) becomes w = clip(heading_gain·psi, ±max_turn_rate)
 (heading_gain 1.5 1/s, max 1 rad/s) and v = 0 when |psi| > turn_in_place_angle (1 rad:
 turn on the spot), else v = s·cos(psi), s the plan's speed limit [m/s]. A turn on the
 spot towards a resultant more than ``turn_commit_angle`` (pi/2) off the heading keeps the
-direction of the previous one: behind the robot, the side the resultant lies on flips
+direction of the previous one, for the same goal (a new one starts the short way): behind
+the robot, the side the resultant lies on flips
 with the reactive layer's turn, and the robot swung on the spot between a box and a wall
 (measured on a clutter world, for 190 s) instead of turning round. Then the
 guard (:func:`guarded_cmd`) applies the reactive layer's own speed governor, with its
@@ -994,13 +995,14 @@ def to_cmd(
     ``reactive_ratio`` in [0, 1]: the reactive layer's speed relative to its highest.
     Unsteered actions pass the reactive command through unchanged.
 
-    ``turning``: the sign of the previous command's turn on the spot (0: it was none).
-    A turn on the spot towards a resultant more than ``turn_commit_angle`` off the heading
-    keeps that direction: with the resultant behind the robot, left and right are about
-    as short, and the side it lies on flips with small changes of the vectors (the
-    reactive layer's turn, the goal's bearing as the robot turns), so the robot would
-    swing back and forth on the spot without ever facing it (measured on a clutter world:
-    190 s of this between a box and a wall, the goal 0.5 m behind).
+    ``turning``: the sign of the previous command's turn on the spot (0: it was none, or
+    it was for another goal). A turn on the spot towards a resultant more than
+    ``turn_commit_angle`` off the heading keeps that direction: with the resultant behind
+    the robot, left and right are about as short, and the side it lies on flips with
+    small changes of the vectors (the reactive layer's turn, the goal's bearing as the
+    robot turns), so the robot would swing back and forth on the spot without ever facing
+    it (measured on a clutter world: 190 s of this between a box and a wall, the goal
+    0.5 m behind).
     """
     if not action.steered:
         return action.v_r, action.w_r
@@ -1678,6 +1680,10 @@ class NavigationRadic:
                     )
                     events.append(NavEvent(t, p.plan_id, "stalled", index, reason, x, y))
         ratio = v / self._v_r_max if self._v_r_max > 0 else 1.0
+        if self.core.removed or d_goals:
+            # another goal now: its turn takes the short way (measured on Table 4: a point
+            # reached while turning left sent the robot 300 degrees left to the next)
+            self._turning = 0.0
         cmd_v, cmd_w = to_cmd(action, self.config, ratio, self._turning)
         # an in-place turn of RADIC's own: the next one keeps its direction (to_cmd)
         self._turning = (

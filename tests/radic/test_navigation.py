@@ -194,6 +194,32 @@ def test_to_cmd_keeps_the_direction_of_a_turn_on_the_spot_towards_a_resultant_be
         NavConfig(turn_commit_angle=3.5)
 
 
+def test_a_kept_turn_direction_ends_with_its_goal():
+    """A turn on the spot keeps its direction only for the goal it began for: the first
+    turn towards the next goal takes the short way."""
+
+    def turn_after(new_plan: bool) -> float:
+        nav = NavigationRadic(config=NavConfig(), geometry=GEOM, start_pose=(0.0, 0.0, 0.0))
+        robot = Unicycle(GEOM)
+        nav.on_encoders(0.0, *robot.ticks())
+        nav.on_reactive(t=0.0, v=0.3, w=0.0)
+        # a goal behind on the left: RADIC turns left on the spot
+        nav.submit_plan(t=0.0, plan_id=1, points=[(-1.0, 0.3)], speed=0.2)
+        v, w, _ = nav.on_reactive(t=0.1, v=0.0, w=0.0)
+        assert v == 0.0 and w > 0.0
+        robot.step(0.0, -1.0, 0.6)  # something turned the robot right: 0.6 rad
+        nav.on_encoders(0.15, *robot.ticks())
+        if new_plan:  # the same place, as a new plan's point
+            nav.submit_plan(t=0.15, plan_id=2, points=[(-1.0, 0.3)], speed=0.2)
+        # the goal now lies behind on the right
+        v, w, _ = nav.on_reactive(t=0.2, v=0.0, w=0.0)
+        assert v == 0.0
+        return w
+
+    assert turn_after(new_plan=False) > 0.0  # the same goal: on round to the left
+    assert turn_after(new_plan=True) < 0.0  # a new goal: the short way, right
+
+
 def test_a_goal_behind_is_faced_although_the_reactive_turn_flips_back_and_forth():
     """The clutter trap: between a box and a wall the reactive layer turns on the spot,
     left until the heading reaches 0.77 rad, then right until 0.25 rad, and so on (it
