@@ -613,8 +613,8 @@ class ZenohBus(_BusBase):
             # Forgotten here too: a node that pauses and resumes a subscription (the node
             # runner's Input.pause) must not grow the list for ever.
             if zsub in declared:
+                zsub.undeclare()  # if it raises, the subscriber stays listed for aclose
                 declared.remove(zsub)
-                zsub.undeclare()
 
         return undeclare
 
@@ -865,8 +865,15 @@ class MemoryBus(_BusBase):
         """Call ``callback(key, payload)`` for every payload published on ``key``."""
         if self._closed:
             raise BusError("bus is closed")
-        undeclare = self.network.add_listener(self.remap(key), callback, owner=self)
-        self._undeclares.append(undeclare)
+        remove = self.network.add_listener(self.remap(key), callback, owner=self)
+        undeclares = self._undeclares
+
+        def undeclare() -> None:
+            remove()
+            if undeclare in undeclares:  # a paused and resumed input must not grow the list
+                undeclares.remove(undeclare)
+
+        undeclares.append(undeclare)
         return undeclare
 
     def subscribe(
@@ -929,7 +936,7 @@ class MemoryBus(_BusBase):
         """Close subscriptions and withdraw this component's liveliness."""
         if (self.component, self.robot) in self.network.alive:
             self.network.set_alive(self.component, self.robot, False)
-        for undeclare in self._undeclares:
+        for undeclare in list(self._undeclares):  # (a listener's undo removes itself)
             undeclare()
         self._undeclares.clear()
         self.network.leave(self._set_alive)

@@ -414,22 +414,27 @@ class Runner:
         # asked to drop a subscription from inside one of its own callbacks.
         t = self._t
         for slot in self._pausable:
-            pause = slot.inp.pause
-            assert pause is not None
-            try:
-                idle = bool(pause())
-            except Exception as exc:
-                self._failed(f"pause {slot.inp.key}", exc)
-                idle = False
-            if not idle:
+            if not self._idle(slot):
                 slot.idle_since = None
                 if slot.paused and not slot.switching:
                     self._switch(slot, resume=True)
-            elif not slot.paused and not slot.switching:
-                if slot.idle_since is None or slot.idle_since > t:
+            elif not slot.paused and not slot.switching and math.isfinite(t):
+                # (no wait starts before the first stamped input: pause_after is sim time)
+                if slot.idle_since is None:
                     slot.idle_since = t
                 elif t - slot.idle_since >= slot.inp.pause_after:
                     self._switch(slot, resume=False)
+
+    def _idle(self, slot: _Slot) -> bool:
+        """``slot``'s ``pause()``, under the lock; one that raises counts as a failure and
+        as False (the subscription stays)."""
+        pause = slot.inp.pause
+        assert pause is not None
+        try:
+            return bool(pause())
+        except Exception as exc:
+            self._failed(f"pause {slot.inp.key}", exc)
+            return False
 
     def _switch(self, slot: _Slot, *, resume: bool) -> None:
         loop = self._loop
@@ -461,13 +466,29 @@ class Runner:
             return
         with self._held():
             undo, slot.undeclare = slot.undeclare, None
+        failed: Exception | None = None
         if undo is not None:
-            with contextlib.suppress(Exception):
+            try:
                 undo()
+            except Exception as exc:
+                failed = exc
         with self._held():
-            slot.paused, slot.switching = True, False
+            slot.switching = False
+            if failed is not None:  # still subscribed: say so, and wait afresh
+                slot.undeclare, slot.idle_since = undo, None
+                self._log.warn(
+                    f"pause/{key}", f"cannot unsubscribe from {key} ({failed}); it stays"
+                )
+                return
+            slot.paused = True
             slot.pauses += 1
+            # pause() may have turned False while this was on its way to the loop (that
+            # drain saw a switch under way and left it): then resume at once
+            idle = self._idle(slot)
         log.debug("%s: %s paused (%d so far)", self.spec.name, key, slot.pauses)
+        if not idle and not self._stopping:
+            slot.switching = True
+            self._apply_switch(slot, True)
 
     def _dispatch(self) -> None:
         # The dispatch thread. The flag is raised before the last look at the queue, so a

@@ -1270,6 +1270,7 @@ class NavigationRadic:
         self.skipped = 0
         self._v_r_max = 0.0
         self._turning = 0.0  # the sign of the last command's own turn on the spot (to_cmd)
+        self._turn_goal: tuple[int, int | None] = (0, None)  # (plan, point) it began for
         self._ranges: dict[str, tuple[float, np.ndarray]] = {}
         self._fov: dict[str, tuple[float, float]] = {}
         # _fresh_points' last answer, reused while the same readings are fresh: (the
@@ -1680,15 +1681,17 @@ class NavigationRadic:
                     )
                     events.append(NavEvent(t, p.plan_id, "stalled", index, reason, x, y))
         ratio = v / self._v_r_max if self._v_r_max > 0 else 1.0
-        if self.core.removed or d_goals:
-            # another goal now: its turn takes the short way (measured on Table 4: a point
-            # reached while turning left sent the robot 300 degrees left to the next)
-            self._turning = 0.0
+        if self._turning and self._turn_goal != (self.plan_id, self.active_index()):
+            self._turning = 0.0  # another goal now: its first turn takes the short way
         cmd_v, cmd_w = to_cmd(action, self.config, ratio, self._turning)
-        # an in-place turn of RADIC's own: the next one keeps its direction (to_cmd)
-        self._turning = (
-            math.copysign(1.0, cmd_w) if action.steered and cmd_v == 0.0 and cmd_w else 0.0
-        )
+        if action.v_r >= 0.0:  # (while the reactive layer backs away, the turn stays kept)
+            # an in-place turn of RADIC's own: the next one keeps its direction (to_cmd)
+            turning = (
+                math.copysign(1.0, cmd_w) if action.steered and cmd_v == 0.0 and cmd_w else 0.0
+            )
+            if turning and not self._turning:
+                self._turn_goal = (self.plan_id, self.active_index())
+            self._turning = turning
         if action.steered and cmd_v > 0.0 and pts is not None:
             cmd_v, cmd_w = guarded_cmd(cmd_v, cmd_w, w, pts, self.config, space=space)
         return cmd_v, cmd_w, events

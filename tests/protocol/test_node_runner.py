@@ -657,3 +657,42 @@ async def test_zenoh_a_paused_subscription_is_undeclared_and_declared_again(rout
         await bus.aclose()
         await probe.aclose()
     assert runner.stats()[enc]["paused"] is False
+
+
+async def test_a_pause_overtaken_by_a_false_pause_resumes_at_once():
+    """The undeclaring runs on the loop: a drain that sees pause() turn False while it is
+    on its way must not leave the input paused."""
+    node = Pausable()
+    enc = keys.encoders(R)
+    async with Running(pausable_spec(node, after=0.5)) as r:
+        await _tick(r, 0.0)
+        r.probe.publish(keys.reactive_cmd_vel(R), CmdVel(t=0.6, v=0.1, w=0.0))  # schedules
+        node.quiet = False
+        r.probe.publish(keys.reactive_cmd_vel(R), CmdVel(t=0.7, v=0.1, w=0.0))  # overtakes
+        for _ in range(10):
+            await asyncio.sleep(0)
+        assert _subscribed(r, enc)
+        r.probe.publish(enc, Encoders(t=0.8, left=0, right=0))
+        assert node.encoders == [0.8]
+        stats = r.runner.stats()[enc]
+        assert stats["pauses"] == 1 and stats["paused"] is False
+
+
+async def test_an_undeclaring_that_fails_leaves_the_input_subscribed():
+    node = Pausable()
+    enc = keys.encoders(R)
+    async with Running(pausable_spec(node, after=0.5)) as r:
+        slot = next(s for s in r.runner._slots if s.inp.key == enc)
+
+        def broken() -> None:
+            raise RuntimeError("session gone")
+
+        real, slot.undeclare = slot.undeclare, broken
+        await _tick(r, 0.0)
+        await _tick(r, 0.6)
+        stats = r.runner.stats()[enc]
+        assert stats["paused"] is False and stats["pauses"] == 0
+        assert slot.undeclare is broken  # kept: still the live subscription's undo
+        r.probe.publish(enc, Encoders(t=0.7, left=0, right=0))
+        assert node.encoders == [0.7]
+        slot.undeclare = real  # a clean shutdown

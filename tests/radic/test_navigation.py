@@ -220,6 +220,22 @@ def test_a_kept_turn_direction_ends_with_its_goal():
     assert turn_after(new_plan=True) < 0.0  # a new goal: the short way, right
 
 
+def test_a_kept_turn_direction_survives_the_reactive_layer_backing_away():
+    nav = NavigationRadic(config=NavConfig(), geometry=GEOM, start_pose=(0.0, 0.0, 0.0))
+    robot = Unicycle(GEOM)
+    nav.on_encoders(0.0, *robot.ticks())
+    nav.on_reactive(t=0.0, v=0.3, w=0.0)
+    nav.submit_plan(t=0.0, plan_id=1, points=[(-1.0, 0.3)], speed=0.2)
+    v, w, _ = nav.on_reactive(t=0.1, v=0.0, w=0.0)
+    assert v == 0.0 and w > 0.0  # left, on the spot
+    v, w, _ = nav.on_reactive(t=0.15, v=-0.05, w=0.0)  # the reactive layer backs off
+    assert v < 0.0
+    robot.step(0.0, -1.0, 0.6)  # the goal now behind on the right
+    nav.on_encoders(0.2, *robot.ticks())
+    v, w, _ = nav.on_reactive(t=0.25, v=0.0, w=0.0)
+    assert v == 0.0 and w > 0.0  # still left
+
+
 def test_a_goal_behind_is_faced_although_the_reactive_turn_flips_back_and_forth():
     """The clutter trap: between a box and a wall the reactive layer turns on the spot,
     left until the heading reaches 0.77 rad, then right until 0.25 rad, and so on (it

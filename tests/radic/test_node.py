@@ -309,12 +309,17 @@ def test_a_compass_read_after_nobody_listened_gives_the_heading_now():
         outs = node.on_encoders(Encoders(t=t, left=left, right=right))
         return [m.theta for k, m in outs if k == node.k_compass]
 
+    reads = []
+    read = node.compass.read
+    node.compass.read = lambda t: reads.append(t) or read(t)
     assert compass(0.0, 0, 0) == []
     # turn in place: the right wheel forward, the left back, over 2 s of nobody listening
     for i in range(1, 21):
         assert compass(0.1 * i, -40 * i, 40 * i) == []
+    assert reads == []  # nobody listened: no updateRADIC of the compass core
     listeners.add(node.k_compass)
     (theta,) = compass(2.1, -800, 800)
+    assert reads == [2.1]
     _, _, _, heading = node.nav.pose_map()
     assert abs(heading - 0.5) > 0.3  # it did turn
     assert theta == pytest.approx(math.remainder(heading, 2 * math.pi), abs=1e-9)
@@ -392,6 +397,8 @@ async def test_the_sonar_subscription_pauses_beside_a_fresh_laser_and_comes_back
         t = 0.0
         assert subscribed()
         while t < SONAR_PAUSE_AFTER + 0.25:  # a 10 Hz tick: encoders, scan, sonar, command
+            if t < SONAR_PAUSE_AFTER:  # the laser not yet fresh for long enough
+                assert subscribed(), t
             await h.send(keys.encoders(R), Encoders(t=t, left=0, right=0))
             await h.send(keys.scan(R), _clear_scan(t))
             if subscribed():
