@@ -137,11 +137,21 @@ class FreeSpace:
             f = self._forward = forward_free_distance(self.points, half_width=self.half_width)
         return f
 
-    def arc(self, *, curvature: float, horizon: float, step: float = 0.02) -> float:
-        """:func:`arc_free_distance` of the points [m]."""
-        near = self._reach.get(horizon)
+    def arc(
+        self, *, curvature: float, horizon: float, step: float = 0.02, reach: float | None = None
+    ) -> float:
+        """:func:`arc_free_distance` of the points [m].
+
+        ``reach`` [m] (at least ``horizon``; default ``horizon``): the horizon whose
+        reachable points are kept between calls, for a caller whose horizons vary below
+        one bound (the result is the same: a larger set of candidates holds every point
+        ``horizon`` could reach)."""
+        if self.points.shape[0] == 0:
+            return horizon
+        if self.nearest() >= horizon + self.half_width:
+            return horizon  # no sample's disc (centre within horizon of the origin) holds one
+        key = horizon if reach is None or reach < horizon else reach
+        near = self._reach.get(key)
         if near is None:
-            if self.points.shape[0] == 0:
-                return horizon
-            near = self._reach[horizon] = _reachable(self.points, self.half_width, horizon)
+            near = self._reach[key] = _reachable(self.points, self.half_width, key)
         return _arc_among(near, self.half_width, curvature, horizon, step)

@@ -1139,6 +1139,10 @@ def free_ratio(
     return max(cfg.guard_min_ratio, min(1.0, q))
 
 
+ARC_STEP = 0.02
+"""Sample spacing [m] of the range guard's arcs (:meth:`~geometry.free_space.FreeSpace.arc`)."""
+
+
 def guard_speed(
     v: float,
     w: float,
@@ -1161,8 +1165,17 @@ def guard_speed(
     cfg = config
     fs = _space(points, cfg, space)
     free = fs.forward()
-    if abs(w) > 1e-6:
-        free = min(free, fs.arc(curvature=w / v, horizon=cfg.guard_slow))
+    if abs(w) > 1e-6 and free > 0.0:
+        u = min(v, speed)
+        # Beyond this free distance neither cap is below u (when u is within
+        # guard_max_speed), so the arc need not be followed further: same result. (One
+        # step more: the arc's answer is the sample before the first blocked one.)
+        bind = cfg.guard_stop + max(
+            (cfg.guard_slow - cfg.guard_stop) * min(1.0, u / cfg.guard_max_speed),
+            u * u / (2.0 * cfg.guard_decel),
+        )
+        horizon = min(cfg.guard_slow, bind + ARC_STEP + 1e-6)
+        free = min(free, fs.arc(curvature=w / v, horizon=horizon, step=ARC_STEP, reach=cfg.guard_slow))
     room = free - cfg.guard_stop
     scale = room / (cfg.guard_slow - cfg.guard_stop)
     return min(

@@ -17,9 +17,10 @@ def test_free_space_matches_the_functions_exactly(seed):
         assert space.forward() == forward_free_distance(pts, half_width=0.34)
         for k in (0.0, 1e-7, 0.5, -1.3, 4.0):
             for horizon in (0.7, 1.5):
-                assert space.arc(curvature=k, horizon=horizon) == arc_free_distance(
-                    pts, half_width=0.34, curvature=k, horizon=horizon
-                )
+                want = arc_free_distance(pts, half_width=0.34, curvature=k, horizon=horizon)
+                assert space.arc(curvature=k, horizon=horizon) == want
+                # candidates kept for a larger horizon give the same answer
+                assert space.arc(curvature=k, horizon=horizon, reach=2.0) == want
 
 
 def test_free_space_accepts_what_the_functions_accept():

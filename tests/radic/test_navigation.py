@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from geometry.free_space import FreeSpace, arc_free_distance, forward_free_distance
 from radic.core import Goal, OrderedBlocking
 from radic.dead_reckoning import WheelGeometry
 from radic.floating import floating_sequence, turn_angle
@@ -571,6 +572,46 @@ def test_guard_speed_is_the_governor_on_the_commanded_arc():
     box = np.array([(0.5, 0.45 + 0.02 * i) for i in range(10)])
     assert guard_speed(0.2, 0.0, box, cfg, 0.2) == pytest.approx(0.2)
     assert guard_speed(0.2, 0.5, box, cfg, 0.2) < 0.15
+
+
+def _guard_reference(v, w, points, cfg, speed):
+    """guard_speed's formula with the arc followed over the whole guard_slow."""
+    if v <= 0.0 or len(points) == 0:
+        return v
+    free = forward_free_distance(points, half_width=cfg.guard_half_width)
+    if abs(w) > 1e-6:
+        free = min(
+            free,
+            arc_free_distance(
+                points, half_width=cfg.guard_half_width, curvature=w / v, horizon=cfg.guard_slow
+            ),
+        )
+    room = free - cfg.guard_stop
+    scale = room / (cfg.guard_slow - cfg.guard_stop)
+    return min(
+        v,
+        speed,
+        cfg.guard_max_speed * max(0.0, min(1.0, scale)),
+        math.sqrt(2.0 * cfg.guard_decel * max(0.0, room)),
+    )
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_guard_speed_follows_the_arc_only_as_far_as_it_can_bind(seed):
+    # guard_speed stops following the arc where no cap could fall below the command,
+    # and skips it when every point is out of reach: the answers are those of the
+    # whole arc.
+    rng = np.random.default_rng(seed)
+    cfg = NavConfig(guard_max_speed=float(rng.choice([0.15, 0.3, 0.6])))
+    for _ in range(40):
+        n = int(rng.integers(0, 40))
+        pts = rng.uniform(-1.6, 1.6, size=(n, 2))
+        space = FreeSpace(pts, half_width=cfg.guard_half_width)
+        v = float(rng.uniform(0.01, 0.5))
+        w = float(rng.choice([0.0, rng.uniform(-1.5, 1.5)]))
+        speed = float(rng.uniform(0.05, 0.5))
+        want = _guard_reference(v, w, pts, cfg, speed)
+        assert guard_speed(v, w, pts, cfg, speed, space=space) == pytest.approx(want, abs=1e-9)
 
 
 def test_guarded_cmd_blends_towards_the_reactive_turn():
