@@ -137,6 +137,19 @@ class FreeSpace:
             f = self._forward = forward_free_distance(self.points, half_width=self.half_width)
         return f
 
+    def toward(self, c: float, s: float) -> float:
+        """:func:`forward_free_distance` [m] of the disc driving straight along the unit
+        direction (c, s) (cos, sin of its bearing in the base frame) instead of +x."""
+        p = self.points
+        if p.shape[0] == 0:
+            return math.inf
+        rot = np.empty_like(p)
+        np.multiply(p[:, 0], c, out=rot[:, 0])
+        rot[:, 0] += s * p[:, 1]
+        np.multiply(p[:, 1], c, out=rot[:, 1])
+        rot[:, 1] -= s * p[:, 0]
+        return forward_free_distance(rot, half_width=self.half_width)
+
     def arc(
         self, *, curvature: float, horizon: float, step: float = 0.02, reach: float | None = None
     ) -> float:

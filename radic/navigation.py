@@ -53,7 +53,14 @@ body radius 0.26 + lateral clearance 0.08) has straight ahead among the range po
 of S-change (laser and sonar, at most ``guard_max_age`` 0.35 s old), stop = 0.08 m,
 slow = 0.7 m (where the reactive layer's governor starts braking), guard_min_ratio =
 0.1; q = 1 when the active goal lies ahead and nearer than f (the obstacle is beyond
-it). With a range point within ``reactive_range`` (0.8 m, just beyond the schema
+it). With f < slow, f is the larger of that and the disc's free distance straight
+towards the active goal, and q = 1 when the goal is nearer than that: what the robot
+faces weighs by how much it blocks the way, ahead or to the goal. Facing a box beside
+the gap its plan runs through, the reactive layer's turn away then no longer dominates
+the goal's pull to the gap (measured on clutter world 19, a 0.9 m gap between a box and
+a wall: 216 s of backing and turning in front of it before, 47-54 s to the goal after,
+in 3 runs; the 20 worlds' longest run 94.5 -> 58.0 s). With a range point within
+``reactive_range`` (0.8 m, just beyond the schema
 layer's 0.5 m sphere of influence from its 0.26 m body) a cruising reactive layer
 weighs 1 against the goal's 3 and one that stops (rho = 0) 3. With an obstacle 0.39 m
 ahead (q = 0.5) the weight is 4x that, at f <= 0.14 m 100x: the reactive layer's turn
@@ -1129,12 +1136,26 @@ def free_ratio(
     """q = clip((f - stop)/(slow - stop), guard_min_ratio, 1) [1] for the free distance
     f [m] straight ahead among ``points`` (N, 2) [m, base frame]; 1 when the active
     ``goal`` (robot-relative, [m]) lies ahead and nearer than f (the obstacle is beyond
-    it, not in the way). ``space``: the :class:`~geometry.free_space.FreeSpace` of
-    ``points`` (its results are reused), if the caller keeps one."""
+    it, not in the way). Below ``guard_slow``, f is the larger of that and the free
+    distance straight towards the goal, and q is 1 when the goal is nearer than the
+    latter (the module docstring says why). ``space``: the
+    :class:`~geometry.free_space.FreeSpace` of ``points`` (its results are reused), if the
+    caller keeps one."""
     cfg = config
-    f = _space(points, cfg, space).forward()
-    if goal is not None and goal[0] > 0.0 and math.hypot(goal[0], goal[1]) <= f:
-        return 1.0
+    fs = _space(points, cfg, space)
+    f = fs.forward()
+    if goal is not None:
+        dist = math.hypot(goal[0], goal[1])
+        if goal[0] > 0.0 and dist <= f:
+            return 1.0
+        if f < cfg.guard_slow and dist > 1e-9:
+            # The way to the goal counts as well as the way ahead: facing a box beside an
+            # open gap, the robot should turn to the gap, not be turned away by what it
+            # faces (the range guard still keeps every arc it drives clear).
+            f_goal = fs.toward(goal[0] / dist, goal[1] / dist)
+            if dist <= f_goal:
+                return 1.0
+            f = max(f, f_goal)
     q = (f - cfg.guard_stop) / (cfg.guard_slow - cfg.guard_stop)
     return max(cfg.guard_min_ratio, min(1.0, q))
 
@@ -1175,7 +1196,9 @@ def guard_speed(
             u * u / (2.0 * cfg.guard_decel),
         )
         horizon = min(cfg.guard_slow, bind + ARC_STEP + 1e-6)
-        free = min(free, fs.arc(curvature=w / v, horizon=horizon, step=ARC_STEP, reach=cfg.guard_slow))
+        free = min(
+            free, fs.arc(curvature=w / v, horizon=horizon, step=ARC_STEP, reach=cfg.guard_slow)
+        )
     room = free - cfg.guard_stop
     scale = room / (cfg.guard_slow - cfg.guard_stop)
     return min(

@@ -36,3 +36,15 @@ def test_nearest_is_the_smallest_distance_from_the_origin():
     assert space.nearest() == space.nearest()  # cached, same answer
     assert FreeSpace([[3.0, -4.0]], half_width=0.3).nearest() == pytest.approx(5.0)
     assert FreeSpace(np.zeros((0, 2)), half_width=0.3).nearest() == float("inf")
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_toward_is_the_forward_distance_along_a_bearing(seed):
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(-2.0, 2.0, size=(int(rng.integers(0, 60)), 2))
+    space = FreeSpace(pts, half_width=0.34)
+    assert space.toward(1.0, 0.0) == forward_free_distance(pts, half_width=0.34)
+    b = float(rng.uniform(-np.pi, np.pi))
+    c, s = np.cos(b), np.sin(b)
+    rot = np.column_stack([c * pts[:, 0] + s * pts[:, 1], -s * pts[:, 0] + c * pts[:, 1]])
+    assert space.toward(c, s) == pytest.approx(forward_free_distance(rot, half_width=0.34))

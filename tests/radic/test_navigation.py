@@ -671,6 +671,23 @@ def test_free_ratio_ignores_an_obstacle_beyond_the_goal():
     assert free_ratio(wall(0.3), cfg) == cfg.guard_min_ratio
 
 
+def test_free_ratio_counts_the_way_to_the_goal():
+    # Facing a box with an open way to the goal on the left: the box is not in the way,
+    # so the reactive layer's vector keeps its normal weight and the goal turns the robot.
+    cfg = NavConfig()
+    box = np.array([(0.5, -0.3 + 0.02 * i) for i in range(31)])  # 0.5 m ahead, y -0.3..0.3
+    blocked = free_ratio(box, cfg)
+    assert blocked < 0.5
+    assert free_ratio(box, cfg, goal=(0.0, 1.5)) == 1.0  # straight to it: clear
+    # the goal's way half blocked: the freer of the two ways sets q
+    pts = np.vstack([box, [(0.05 * i, 0.75) for i in range(-8, 9)]])  # a wall at y=0.75
+    q = free_ratio(pts, cfg, goal=(0.0, 1.5))
+    assert blocked < q < 1.0
+    assert q == pytest.approx((0.75 - 0.34 - cfg.guard_stop) / 0.62, abs=0.01)
+    # the goal behind the box: as before, the way ahead sets it
+    assert free_ratio(box, cfg, goal=(1.5, 0.0)) == blocked
+
+
 def test_navigator_guard_and_blocked_goal_with_range_data():
     nav = NavigationRadic(config=NavConfig(), geometry=GEOM, start_pose=(0, 0, 0))
     nav.on_encoders(0.0, 0, 0)
