@@ -210,6 +210,7 @@ __all__ = [
     "carrot",
     "clear_of",
     "free_ratio",
+    "guard_cap",
     "guard_speed",
     "guarded_cmd",
     "scan_points",
@@ -1199,6 +1200,13 @@ def guard_speed(
         free = min(
             free, fs.arc(curvature=w / v, horizon=horizon, step=ARC_STEP, reach=cfg.guard_slow)
         )
+    return guard_cap(v, speed, free, cfg)
+
+
+def guard_cap(v: float, speed: float, free: float, config: NavConfig) -> float:
+    """v [m/s] capped by ``speed`` [m/s] and by the governor's ramp and braking limit for
+    the free distance ``free`` [m] (see :func:`guard_speed`)."""
+    cfg = config
     room = free - cfg.guard_stop
     scale = room / (cfg.guard_slow - cfg.guard_stop)
     return min(

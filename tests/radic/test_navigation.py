@@ -21,6 +21,7 @@ from radic.navigation import (
     carrot,
     clear_of,
     free_ratio,
+    guard_cap,
     guard_speed,
     guarded_cmd,
     to_cmd,
@@ -195,19 +196,25 @@ def test_to_cmd_keeps_the_direction_of_a_turn_on_the_spot_towards_a_resultant_be
         NavConfig(turn_commit_angle=3.5)
 
 
+def _turning_left_to_a_goal_behind() -> tuple[NavigationRadic, Unicycle]:
+    """A navigator given a goal behind on the left at t = 0.1 s, turning left on the spot
+    (asserted), and the unicycle it drives."""
+    nav = NavigationRadic(config=NavConfig(), geometry=GEOM, start_pose=(0.0, 0.0, 0.0))
+    robot = Unicycle(GEOM)
+    nav.on_encoders(0.0, *robot.ticks())
+    nav.on_reactive(t=0.0, v=0.3, w=0.0)
+    nav.submit_plan(t=0.0, plan_id=1, points=[(-1.0, 0.3)], speed=0.2)
+    v, w, _ = nav.on_reactive(t=0.1, v=0.0, w=0.0)
+    assert v == 0.0 and w > 0.0
+    return nav, robot
+
+
 def test_a_kept_turn_direction_ends_with_its_goal():
     """A turn on the spot keeps its direction only for the goal it began for: the first
     turn towards the next goal takes the short way."""
 
     def turn_after(new_plan: bool) -> float:
-        nav = NavigationRadic(config=NavConfig(), geometry=GEOM, start_pose=(0.0, 0.0, 0.0))
-        robot = Unicycle(GEOM)
-        nav.on_encoders(0.0, *robot.ticks())
-        nav.on_reactive(t=0.0, v=0.3, w=0.0)
-        # a goal behind on the left: RADIC turns left on the spot
-        nav.submit_plan(t=0.0, plan_id=1, points=[(-1.0, 0.3)], speed=0.2)
-        v, w, _ = nav.on_reactive(t=0.1, v=0.0, w=0.0)
-        assert v == 0.0 and w > 0.0
+        nav, robot = _turning_left_to_a_goal_behind()
         robot.step(0.0, -1.0, 0.6)  # something turned the robot right: 0.6 rad
         nav.on_encoders(0.15, *robot.ticks())
         if new_plan:  # the same place, as a new plan's point
@@ -222,13 +229,7 @@ def test_a_kept_turn_direction_ends_with_its_goal():
 
 
 def test_a_kept_turn_direction_survives_the_reactive_layer_backing_away():
-    nav = NavigationRadic(config=NavConfig(), geometry=GEOM, start_pose=(0.0, 0.0, 0.0))
-    robot = Unicycle(GEOM)
-    nav.on_encoders(0.0, *robot.ticks())
-    nav.on_reactive(t=0.0, v=0.3, w=0.0)
-    nav.submit_plan(t=0.0, plan_id=1, points=[(-1.0, 0.3)], speed=0.2)
-    v, w, _ = nav.on_reactive(t=0.1, v=0.0, w=0.0)
-    assert v == 0.0 and w > 0.0  # left, on the spot
+    nav, robot = _turning_left_to_a_goal_behind()
     v, w, _ = nav.on_reactive(t=0.15, v=-0.05, w=0.0)  # the reactive layer backs off
     assert v < 0.0
     robot.step(0.0, -1.0, 0.6)  # the goal now behind on the right
@@ -575,7 +576,7 @@ def test_guard_speed_is_the_governor_on_the_commanded_arc():
 
 
 def _guard_reference(v, w, points, cfg, speed):
-    """guard_speed's formula with the arc followed over the whole guard_slow."""
+    """guard_speed with the arc followed over the whole guard_slow."""
     if v <= 0.0 or len(points) == 0:
         return v
     free = forward_free_distance(points, half_width=cfg.guard_half_width)
@@ -586,14 +587,7 @@ def _guard_reference(v, w, points, cfg, speed):
                 points, half_width=cfg.guard_half_width, curvature=w / v, horizon=cfg.guard_slow
             ),
         )
-    room = free - cfg.guard_stop
-    scale = room / (cfg.guard_slow - cfg.guard_stop)
-    return min(
-        v,
-        speed,
-        cfg.guard_max_speed * max(0.0, min(1.0, scale)),
-        math.sqrt(2.0 * cfg.guard_decel * max(0.0, room)),
-    )
+    return guard_cap(v, speed, free, cfg)
 
 
 @pytest.mark.parametrize("seed", range(12))
