@@ -193,6 +193,7 @@ from radic.checkpoint import GoalRecord, MemoryState, PendingPlan, PlanRecord
 from radic.core import Goal, GoalStrategy, OrderedBlocking, Radic
 from radic.dead_reckoning import DeadReckoning, OdomPose, WheelGeometry
 from radic.floating import floating_sequence
+from radic.movers import MoverWatch
 
 __all__ = [
     "Decayed",
@@ -289,6 +290,11 @@ class NavConfig:
     heading_gain [1/s], max_turn_rate [rad/s], turn_in_place_angle [rad],
     turn_commit_angle [rad, at most pi]: see to_cmd.
     follow_reactive_speed: scale v by the reactive layer's relative speed.
+    mover_avoidance: track moving obstacles in the laser scans and push the robot out of
+    their predicted sweep (:mod:`radic.movers`). Off by default: on the 7 generated clutter
+    worlds with a shuttling box (seeds 0-19 and 100-119), 2-3 of 7 succeeded with it in
+    two rounds and 2 of 7 without, and its successes took longer; static worlds gave it
+    no false mover (0 detections in a replayed run).
     range_guard: cap v by the free distance along the commanded arc (see
     :func:`guard_speed`); guard_half_width [m] (body radius + lateral clearance),
     guard_slow, guard_stop [m], guard_decel [m/s^2], guard_max_age [s sim time] (older
@@ -333,6 +339,7 @@ class NavConfig:
     turn_commit_angle: float = math.pi / 2
     follow_reactive_speed: bool = False
     range_guard: bool = True
+    mover_avoidance: bool = False
     guard_half_width: float = 0.34
     guard_slow: float = 0.70
     guard_stop: float = 0.08
@@ -1254,6 +1261,9 @@ def guarded_cmd(
 # --- the navigator -----------------------------------------------------------------
 
 
+MOVER_POSE_MATCH = 0.02
+"""Largest gap [s] between a scan's stamp and the dead-reckoned pose the mover watch sees
+it from: at 1 rad/s a tick (0.1 s) late would misplace a point 2 m away by 0.2 m."""
 LOCALIZER_HISTORY = 64
 """Dead-reckoned poses kept to match a localizer fix's stamp (6.4 s of 10 Hz encoders)."""
 LOCALIZER_MATCH = 0.15
@@ -1306,6 +1316,8 @@ class NavigationRadic:
         self.core = Radic(adapter=self.adapter)
         self.strategy = OrderedBlocking(append=config.append_plans)
         self.odom = DeadReckoning(geometry=geometry)
+        self.movers = MoverWatch() if config.mover_avoidance else None
+        self._scan_wait: tuple[float, np.ndarray, float, float, float] | None = None
         self._pending: list[NavPlan] = []  # accepted, applied at the next update
         self._plans: list[_PlanTrack] = []  # applied and not ended: current, then queued
         self._last_id = 0  # the last plan (or empty plan) applied
@@ -1394,6 +1406,10 @@ class NavigationRadic:
             if hist and pose.t < hist[-1].t:
                 hist.clear()  # the clock went back: old stamps no longer match fixes
             hist.append(pose)
+            wait = self._scan_wait
+            if wait is not None and pose.t >= wait[0] - MOVER_POSE_MATCH:
+                self._scan_wait = None
+                self._watch(wait)
         return pose
 
     def on_localizer(self, t: float, x: float, y: float, theta: float) -> bool:
@@ -1471,6 +1487,39 @@ class NavigationRadic:
         points are copied: results derived from them are kept until new ones arrive."""
         self._ranges[source] = (t, np.array(points, dtype=float).reshape(-1, 2))
         self._fov[source] = fov
+
+    def on_scan(
+        self,
+        t: float,
+        ranges: Sequence[float] | np.ndarray,
+        angle_min: float,
+        angle_increment: float,
+        range_max: float,
+    ) -> None:
+        """A laser scan's ranges [m] (beams from ``angle_min`` [rad] by ``angle_increment``
+        [rad], base frame; ``range_max`` [m]) at sim time t [s], for the mover watch (its
+        points go to :meth:`on_ranges` as well)."""
+        if self.movers is None:
+            return
+        scan = (t, np.asarray(ranges, dtype=float), angle_min, angle_increment, range_max)
+        hist = self._odom_hist
+        if hist and hist[-1].t >= t - MOVER_POSE_MATCH:
+            self._watch(scan)
+        else:  # this tick's encoder reading is still to come: the scan waits for it
+            self._scan_wait = scan
+
+    def _watch(self, scan: tuple[float, np.ndarray, float, float, float]) -> None:
+        """Give the mover watch ``scan`` with the dead-reckoned pose of its stamp (none
+        within :data:`MOVER_POSE_MATCH`: the scan is not used). Raw dead reckoning, not
+        the localizer-corrected pose: a fix's jump would look like motion."""
+        assert self.movers is not None
+        t = scan[0]
+        for p in reversed(self._odom_hist):
+            if abs(p.t - t) <= MOVER_POSE_MATCH:
+                self.movers.observe(t, (p.x, p.y, p.theta), *scan[1:])
+                return
+            if p.t < t:
+                return
 
     def forget_ranges(self, source: str) -> None:
         """Drop the points held from range sensor ``source`` (it is no longer read)."""
@@ -1690,6 +1739,11 @@ class NavigationRadic:
             r_out = (v, w, self._v_r_max, q, space.nearest())
         action = self.core.update(r_out, sense, d_goals, self.strategy)
         self.updates += 1
+        raw = self.odom.pose  # the watch's frame (see _watch)
+        if self.movers is not None and action.steered and raw is not None:
+            mx, my = self.movers.repulsion(t, (raw.x, raw.y, raw.theta))
+            if mx or my:
+                action = action._replace(x=action.x + mx, y=action.y + my)
         if self.keep_vectors:
             react = self.adapter.default_action(r_out)
             self.vectors = (

@@ -521,6 +521,7 @@ class RadicNode:
         fov = (msg.angle_min, msg.angle_min + msg.angle_increment * (len(msg.ranges) - 1))
         pts = scan_points(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_max)
         self.nav.on_ranges(msg.t, "laser", pts, fov)
+        self.nav.on_scan(msg.t, msg.ranges, msg.angle_min, msg.angle_increment, msg.range_max)
         self._map(pts)
         if self.landmarks is not None:
             self.landmarks.on_scan(msg)
@@ -733,6 +734,13 @@ def build_parser() -> argparse.ArgumentParser:
         "and weight the reactive vector by the free distance (default on)",
     )
     n.add_argument(
+        "--mover-avoidance",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="track moving obstacles in the laser scans and push the robot out of their "
+        "predicted sweep (default off; see radic/movers.py)",
+    )
+    n.add_argument(
         "--goal-clearance",
         type=float,
         metavar="M",
@@ -903,6 +911,7 @@ def configure(args: argparse.Namespace) -> dict[str, Any]:
         "max_plan_points",
         "goal_gain",
         "range_guard",
+        "mover_avoidance",
         "goal_clearance",
     ):
         if getattr(args, flag) is not None:
