@@ -160,31 +160,22 @@ class MoverWatch:
         # the newest scan at least baseline old, unless a gap made it much older
         if hist and cfg.baseline <= t - hist[0].t <= 2.0 * cfg.baseline + 0.5:
             ref = hist[0]
-        hist.append(_Scan(t, x, y, th, r))
-        seen: set[int] = set()
-        if ref is not None and r.size == ref.ranges.size and angle_increment > 0.0:
-            seen = self._track(
-                t, self._taken(ref, x, y, th, r, angle_min, angle_increment, range_max)
-            )
+        scan = _Scan(t, x, y, th, r)
+        hist.append(scan)
         self._expire(t)
-        if angle_increment > 0.0:
-            self._see_through(t, x, y, th, r, angle_min, angle_increment, seen)
+        if angle_increment <= 0.0:
+            return
+        seen: set[int] = set()
+        if ref is not None and r.size == ref.ranges.size:
+            seen = self._track(t, self._taken(ref, scan, angle_min, angle_increment, range_max))
+        self._see_through(scan, angle_min, angle_increment, seen)
 
-    def _see_through(
-        self,
-        t: float,
-        x: float,
-        y: float,
-        th: float,
-        r: np.ndarray,
-        angle_min: float,
-        inc: float,
-        seen: set[int],
-    ) -> None:
+    def _see_through(self, scan: _Scan, angle_min: float, inc: float, seen: set[int]) -> None:
         """Drop the tracks not seen in this scan whose predicted place it shows free (the
         beams there reach twice ``margin`` beyond it): the mover stopped, turned back or was
         never one. A track predicted out of view is kept (until ``keep``)."""
         cfg = self.config
+        t, x, y, th, r = scan.t, scan.x, scan.y, scan.theta, scan.ranges
         n = r.size
         keep = []
         for tr in self.tracks:
@@ -203,18 +194,11 @@ class MoverWatch:
         self.tracks = keep
 
     def _taken(
-        self,
-        ref: _Scan,
-        x: float,
-        y: float,
-        th: float,
-        r: np.ndarray,
-        angle_min: float,
-        inc: float,
-        range_max: float,
+        self, ref: _Scan, scan: _Scan, angle_min: float, inc: float, range_max: float
     ) -> np.ndarray:
-        """Points (M, 2) [m, odom frame] of this scan in space ``ref`` saw free."""
+        """Points (M, 2) [m, odom frame] of ``scan`` in space ``ref`` saw free."""
         cfg = self.config
+        x, y, th, r = scan.x, scan.y, scan.theta, scan.ranges
         n = r.size
         rel = angle_min + inc * np.arange(n)
         a = rel + th
