@@ -295,12 +295,15 @@ class MoverWatch:
                 continue
             cross = ux * (y - ay) - uy * (x - ax)
             if d <= 1e-3 or abs(cross) <= 1e-9:
+                # on the sweep's line: square to it, on the robot's side (else ``side``)
                 n = math.sqrt(seg2) or 1.0
                 sgn = side if abs(cross) <= 1e-9 else math.copysign(1.0, cross)
-                ex, ey, d = -uy / n * sgn, ux / n * sgn, 1.0
-            k = cfg.gain * (1.0 - min(1.0, d / cfg.radius)) / d
-            fx += k * ex
-            fy += k * ey
+                ex, ey = -uy / n * sgn, ux / n * sgn
+            else:
+                ex, ey = ex / d, ey / d
+            m = cfg.gain * (1.0 - d / cfg.radius)
+            fx += m * ex
+            fy += m * ey
         c, s_ = math.cos(th), math.sin(th)
         return c * fx + s_ * fy, -s_ * fx + c * fy
 

@@ -1739,8 +1739,11 @@ class NavigationRadic:
             r_out = (v, w, self._v_r_max, q, space.nearest())
         action = self.core.update(r_out, sense, d_goals, self.strategy)
         self.updates += 1
-        raw = self.odom.pose  # the watch's frame (see _watch)
-        if self.movers is not None and action.steered and raw is not None:
+        if (
+            self.movers is not None
+            and action.steered
+            and (raw := self.odom.pose) is not None  # the watch's frame (see _watch)
+        ):
             mx, my = self.movers.repulsion(t, (raw.x, raw.y, raw.theta))
             if mx or my:
                 action = action._replace(x=action.x + mx, y=action.y + my)

@@ -72,6 +72,13 @@ def test_the_push_leads_out_of_the_lane_on_the_robots_side():
     # beyond the line: +x; facing +y the push is to the robot's right
     fx, fy = w.repulsion(t, (1.75, -0.2, math.pi / 2))
     assert fy < 0.0 and abs(fy) > abs(fx)
+    # on the sweep's line, squarely in the box's way: a full push, square to its motion
+    (m,) = w.movers()
+    lx, ly = m.at(t)
+    speed = math.hypot(m.vx, m.vy)
+    on_line = (lx + 0.3 * m.vx / speed, ly + 0.3 * m.vy / speed, 0.0)
+    fx, fy = w.repulsion(t, on_line)
+    assert math.hypot(fx, fy) > 0.9 * w.config.gain and abs(fx) > 5.0 * abs(fy)
     # off the sweep: nothing
     assert w.repulsion(t, (0.0, 0.0, 0.0)) == (0.0, 0.0)
     assert w.repulsion(t, (1.5, 3.0, 0.0)) == (0.0, 0.0)
