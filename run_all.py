@@ -282,12 +282,17 @@ def resolve(args: argparse.Namespace) -> tuple[Options, Any]:
     scenario_name = args.scenario or launch.default_scenario
     scenario = None
     if scenario_name:
-        from sim.scenario import ScenarioError, load_scenario, parse_set_args
+        from sim.scenario import ScenarioError, load_scenario, parse_set_args, scenario_path
 
         try:
             scenario = load_scenario(scenario_name, parse_set_args(sets))
         except ScenarioError as exc:
             raise LaunchError(str(exc)) from None
+        # Children run in the repo root: a file named relative to the caller's directory
+        # must reach them as an absolute path.
+        path = scenario_path(scenario_name)
+        if path != scenario_path(path.stem):
+            scenario_name = str(path.resolve())
     elif sets:
         raise LaunchError("--set and --robots need a scenario (--scenario NAME)")
     opts = Options(

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
 from launcher.description import LaunchError, builtin_modes, load_mode
 from launcher.run import Launcher, task_message
 from protocol.messages import Goal, Plan
-from sim.scenario import TaskSpec, load_scenario
+from sim.scenario import TaskSpec, load_scenario, scenario_path
 
 OFFICE = load_scenario("office")  # a named goal with a place in world.places
 SQUARE = load_scenario("square")  # a points task
@@ -86,3 +87,19 @@ def test_the_referee_follows_the_launch_data() -> None:
 
 def test_task_spec_is_unchanged_by_the_launcher() -> None:
     assert isinstance(SQUARE.task, TaskSpec) and SQUARE.task.points
+
+
+def test_a_scenario_file_reaches_the_children_as_an_absolute_path(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The children run in the repo root: a file named relative to the caller's directory
+    must not be looked up there (the simulator exited with "no such scenario file")."""
+    from run_all import parse_args, resolve
+
+    (tmp_path / "w").mkdir()
+    (tmp_path / "w" / "mine.toml").write_bytes(scenario_path("square").read_bytes())
+    monkeypatch.chdir(tmp_path)
+    opts, _ = resolve(parse_args(["--mode", "radic-only", "--scenario", "w/mine.toml"]))
+    assert opts.scenario_name == str(tmp_path / "w" / "mine.toml")
+    opts, _ = resolve(parse_args(["--mode", "radic-only", "--scenario", "square"]))
+    assert opts.scenario_name == "square"
