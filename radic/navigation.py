@@ -44,9 +44,10 @@ The inverse-square rule is applied to the reactive (obstacle) vector, whose
 vector at angle a_r = clip(w_r·h, ±pi) (h = ``reactive_horizon`` 0.5 s, the inverse of
 the schema rule w = turn_gain·phi with turn_gain = 2 1/s) and of length::
 
-    L_r = reactive_gain·(1 + reactive_urgency·(1 - rho)) / q^2          [1]
+    L_r = reactive_gain·(1 + reactive_urgency·b·(1 - rho)) / q^2        [1]
     rho = v_r / v_ref          (v_ref: highest reactive speed so far)
     q   = clip((f - stop) / (slow - stop), guard_min_ratio, 1)
+    b   = 0 if q = 1 and the goal is ahead, else 1     (see "Braking beside the way")
 
 with f [m] the free distance the robot's disc (half-width ``guard_half_width`` 0.34 m =
 body radius 0.26 + lateral clearance 0.08) has straight ahead among the range points
@@ -64,7 +65,20 @@ in 3 runs; the 20 worlds' longest run 94.5 -> 58.0 s). With a range point within
 layer's 0.5 m sphere of influence from its 0.26 m body) a cruising reactive layer
 weighs 1 against the goal's 3 and one that stops (rho = 0) 3. With an obstacle 0.39 m
 ahead (q = 0.5) the weight is 4x that, at f <= 0.14 m 100x: the reactive layer's turn
-away dominates. With nothing that near, what the reactive layer sends is its wander
+away dominates.
+
+*Braking beside the way.* When q = 1 (the disc's way ahead, or straight to the goal,
+is clear) and the active goal lies within ``turn_in_place_angle`` of the heading (the
+robot drives to it, no turn on the spot), the reactive layer's slowdown does not count
+(b = 0): a stopped reactive layer weighs 1, as a cruising one does. Between a box and a
+wall less than a metre apart, both within the schemas' sphere, the reactive layer stops
+and flips its turn (0, ±w_max) every few ticks while RADIC's way is clear; at weight 3
+each flip swung the resultant some 17 degrees towards a side, and the range guard slowed
+the robot to 0.12-0.17 m/s (measured on clutter world 1: 6 s of that in a 1 m passage).
+With the goal off to the side or behind, the slowdown still counts: facing away from the
+§5.3 box with the goal behind it, a weight of 1 let the goal turn the robot back into
+the box's face on every tick (a closed-loop test: 65 -> 93 s, and with b tied to q
+alone, no way round in 200 s). With nothing that near, what the reactive layer sends is its wander
 alone: rho does not count and L_r falls off as (reactive_range / d)^2, d [m] the
 nearest range point's distance (the inverse square of §4.1 continued), so wandering
 in the open bends the path little (measured on the clutter worlds: with the weight of
@@ -869,7 +883,7 @@ class NavigationAdapter:
         return NavState(s_change.t, p.x, p.y, p.theta)
 
     def default_action(self, r_out: tuple[float, ...]) -> NavAction:
-        """Reactive (v [m/s], w [rad/s][, v_ref [m/s][, q [1][, near [m]]]]) ->
+        """Reactive (v [m/s], w [rad/s][, v_ref [m/s][, q [1][, near [m][, clear]]]]) ->
         robot-centric vector.
 
         Angle: clip(w·horizon, ±pi); with ``reactive_invert`` at least acos(v/v_ref)
@@ -887,6 +901,10 @@ class NavigationAdapter:
         not count (it is turning towards a wander heading, not braking), and the length
         falls off as (reactive_range / near)^2, §4.1's inverse square of the obstacle's
         distance continued past the range.
+
+        ``clear`` (> 0: true) says that the way is clear and the goal ahead (q = 1 and the
+        active goal within ``turn_in_place_angle`` of the heading): the slowdown does not
+        count either (the module docstring, "Braking beside the way").
         """
         v, w = r_out[0], r_out[1]
         v_ref = r_out[2] if len(r_out) > 2 else 0.0
@@ -895,7 +913,9 @@ class NavigationAdapter:
         cfg = self.config
         ratio = max(0.0, min(1.0, v / v_ref)) if v_ref > 0.0 else 1.0
         q = r_out[3] if len(r_out) > 3 else 1.0
-        slowdown, falloff = 1.0 - ratio, 1.0
+        # (the module docstring, "Braking beside the way")
+        clear = len(r_out) > 5 and r_out[5] > 0.0
+        slowdown, falloff = (0.0 if clear else 1.0 - ratio), 1.0
         reach = cfg.reactive_range
         if len(r_out) > 4 and reach is not None and r_out[4] > reach:
             slowdown, falloff = 0.0, (reach / r_out[4]) ** 2
@@ -1735,8 +1755,14 @@ class NavigationRadic:
             r_out: tuple[float, ...] = (v, w, self._v_r_max, 1.0)
         else:
             space = _space(pts, self.config, space)
-            q = free_ratio(pts, self.config, self._goal_ahead(), space=space)
-            r_out = (v, w, self._v_r_max, q, space.nearest())
+            goal = self._goal_ahead()
+            q = free_ratio(pts, self.config, goal, space=space)
+            clear = (
+                q >= 1.0
+                and goal is not None
+                and abs(math.atan2(goal[1], goal[0])) <= self.config.turn_in_place_angle
+            )
+            r_out = (v, w, self._v_r_max, q, space.nearest(), 1.0 if clear else 0.0)
         action = self.core.update(r_out, sense, d_goals, self.strategy)
         self.updates += 1
         if (

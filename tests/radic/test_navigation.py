@@ -782,6 +782,58 @@ def test_a_slowing_reactive_layer_weighs_more_only_with_an_obstacle_in_range():
     assert _length(off.default_action((*stopping, far))) == pytest.approx(inside)
 
 
+def test_a_stopping_reactive_layer_weighs_as_a_cruising_one_when_the_way_is_clear():
+    cfg = NavConfig()
+    ad = NavigationAdapter(config=cfg, start_pose=(0.0, 0.0, 0.0))
+    stopping, cruising = (0.0, 1.2, 0.3, 1.0, 0.5), (0.3, 1.2, 0.3, 1.0, 0.5)
+    assert _length(ad.default_action((*stopping, 0.0))) == pytest.approx(
+        (1 + cfg.reactive_urgency) * cfg.reactive_gain
+    )
+    assert _length(ad.default_action((*stopping, 1.0))) == pytest.approx(cfg.reactive_gain)
+    assert _length(ad.default_action((*cruising, 1.0))) == pytest.approx(cfg.reactive_gain)
+
+
+def _passage(goal: tuple[float, float]) -> list[tuple[float, float]]:
+    """RADIC's commands in a 1 m passage (walls 0.5 m either side) while the reactive
+    layer stops and flips its turn, as the schema layer does there."""
+    xs = np.arange(-1.0, 3.0, 0.05)
+    walls = np.concatenate(
+        [
+            np.column_stack((xs, np.full_like(xs, 0.5))),
+            np.column_stack((xs, np.full_like(xs, -0.5))),
+        ]
+    )
+    nav = NavigationRadic(config=NavConfig(), geometry=GEOM, start_pose=(0.0, 0.0, 0.0))
+    nav.on_encoders(0.0, 0, 0)
+    nav.submit_plan(t=0.0, plan_id=1, points=(goal,), speed=0.2)
+    nav.on_ranges(0.0, "laser", walls, (-math.pi / 2, math.pi / 2))
+    nav.on_reactive(t=0.0, v=0.3, w=0.0)  # v_ref
+    cmds = []
+    for k in range(1, 7):
+        nav.on_ranges(0.05 * k, "laser", walls, (-math.pi / 2, math.pi / 2))
+        cmds.append(nav.on_reactive(t=0.05 * k, v=0.0, w=1.2 if k % 2 else -1.2)[:2])
+    return cmds
+
+
+def test_braking_beside_a_clear_way_neither_slows_nor_swings_the_robot():
+    # goal ahead down the passage: measured before, v 0.145 m/s and w +-0.45 rad/s
+    # flipping with the reactive layer's turn; now 0.198 m/s and +-0.22
+    for v, w in _passage((3.0, 0.0)):
+        assert v > 0.9 * 0.2 and abs(w) < 0.3
+    # the goal behind, to the side: the reactive layer's stop still counts in full
+    cfg = NavConfig()
+    nav = NavigationRadic(config=cfg, geometry=GEOM, start_pose=(0.0, 0.0, 0.0))
+    nav.on_encoders(0.0, 0, 0)
+    nav.submit_plan(t=0.0, plan_id=1, points=((-1.0, -2.0),), speed=0.2)
+    nav.on_ranges(0.0, "laser", np.array([[0.0, 0.55]]), (-math.pi / 2, math.pi / 2))
+    nav.keep_vectors = True
+    nav.on_reactive(t=0.0, v=0.3, w=0.0)
+    nav.on_reactive(t=0.05, v=0.0, w=1.2)
+    (rx, ry), _, _, q = nav.vectors
+    assert q == 1.0
+    assert math.hypot(rx, ry) == pytest.approx((1 + cfg.reactive_urgency) * cfg.reactive_gain)
+
+
 def test_the_navigator_passes_the_nearest_range_point_to_the_reactive_weight():
     def turn_of(points: np.ndarray) -> float:
         nav = NavigationRadic(config=NavConfig(), geometry=GEOM, start_pose=(0.0, 0.0, 0.0))
