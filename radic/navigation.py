@@ -65,20 +65,7 @@ in 3 runs; the 20 worlds' longest run 94.5 -> 58.0 s). With a range point within
 layer's 0.5 m sphere of influence from its 0.26 m body) a cruising reactive layer
 weighs 1 against the goal's 3 and one that stops (rho = 0) 3. With an obstacle 0.39 m
 ahead (q = 0.5) the weight is 4x that, at f <= 0.14 m 100x: the reactive layer's turn
-away dominates.
-
-*Braking beside the way.* When q = 1 (the disc's way ahead, or straight to the goal,
-is clear) and the active goal lies within ``turn_in_place_angle`` of the heading (the
-robot drives to it, no turn on the spot), the reactive layer's slowdown does not count
-(b = 0): a stopped reactive layer weighs 1, as a cruising one does. Between a box and a
-wall less than a metre apart, both within the schemas' sphere, the reactive layer stops
-and flips its turn (0, ±w_max) every few ticks while RADIC's way is clear; at weight 3
-each flip swung the resultant some 17 degrees towards a side, and the range guard slowed
-the robot to 0.12-0.17 m/s (measured on clutter world 1: 6 s of that in a 1 m passage).
-With the goal off to the side or behind, the slowdown still counts: facing away from the
-§5.3 box with the goal behind it, a weight of 1 let the goal turn the robot back into
-the box's face on every tick (a closed-loop test: 65 -> 93 s, and with b tied to q
-alone, no way round in 200 s). With nothing that near, what the reactive layer sends is its wander
+away dominates. With nothing that near, what the reactive layer sends is its wander
 alone: rho does not count and L_r falls off as (reactive_range / d)^2, d [m] the
 nearest range point's distance (the inverse square of §4.1 continued), so wandering
 in the open bends the path little (measured on the clutter worlds: with the weight of
@@ -91,6 +78,21 @@ follow the wander in free space and stall in front of the §5.3 box. §4.4 feeds
 "incoming sensor information (sonar and/or laser data)" to updateState/updateGoal, so
 the node subscribes to ``scan`` and ``sonar`` (:meth:`NavigationRadic.on_ranges`).
 Avoid-past repulsors add -gain·strength·(1 - r/R)·unit(repulsor) within radius R.
+
+*Braking beside the way.* When q = 1 (the disc's way ahead, or straight to the goal,
+is clear) and the active goal lies within ``turn_in_place_angle`` of the heading (the
+robot drives to it, no turn on the spot), the reactive layer's slowdown does not count
+(b = 0): a stopped reactive layer weighs 1, as a cruising one does. Between a box and a
+wall less than a metre apart, both within the schemas' sphere, the reactive layer stops
+and flips its turn (0, ±w_max) every few ticks while RADIC's way is clear; at weight 3
+each flip swung the resultant some 17 degrees towards a side, and the range guard slowed
+the robot to 0.12-0.17 m/s (measured on clutter world 1: 6 s of that in a 1 m passage).
+With the goal off to the side or behind, the slowdown still counts: facing away from the
+§5.3 box with the goal behind it, a weight of 1 let the goal turn the robot back into
+the box's face on every tick. In the closed-loop tangent test at 0.05 m/s
+(tests/radic/test_closed_loop_sim.py, the planner's point behind the box), b tied to q
+alone found no way round in 200 s; with the goal condition the run takes 93 s, against
+65 s with the slowdown always counted.
 
 **to_cmd and the range guard (the reactive layer is the safety layer).** The resultant
 R (angle psi, base frame) becomes w = clip(heading_gain·psi, ±max_turn_rate)
